@@ -1,0 +1,24 @@
+# Helpers shared by every CMakeLists of the project.
+
+# rafare_layer(NAME DIR DEPS...): a static library of every .cpp in DIR.
+# Layers point one way: core <- geometry <- render <- face <- dataset <- data (torch).
+function(rafare_layer name dir)
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*.cpp)
+  if(NOT srcs)
+    # A layer whose sources are still to come builds as an empty library.
+    set(srcs ${PROJECT_SOURCE_DIR}/cmake/empty.cpp)
+  endif()
+  add_library(${name} STATIC ${srcs})
+  target_include_directories(${name} PUBLIC ${PROJECT_SOURCE_DIR})
+  target_link_libraries(${name} PUBLIC ${ARGN})
+  target_compile_options(${name} PRIVATE -Wall -Wextra -Wno-unused-parameter)
+endfunction()
+
+# rafare_program(NAME SOURCES... LIBS ...): every program links jemalloc (see
+# rafare/program/allocator_conf.cpp for why) and the allocator settings object.
+function(rafare_program name)
+  cmake_parse_arguments(P "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${P_SOURCES} ${PROJECT_SOURCE_DIR}/rafare/program/allocator_conf.cpp)
+  target_link_libraries(${name} PRIVATE ${P_LIBS} ${JEMALLOC_LIBRARY})
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
+endfunction()

@@ -1,0 +1,54 @@
+// `rafare COMMAND ...`: the project's command-line tool. Only main catches.
+#include <cstdio>
+#include <cstdlib>
+#include <exception>
+#include <string>
+#include <vector>
+
+#include "rafare/cli/command.h"
+#include "rafare/core/threads.h"
+
+namespace rafare::cli {
+std::map<std::string, Command>& commands() {
+  static std::map<std::string, Command> table;
+  return table;
+}
+}  // namespace rafare::cli
+
+static void usage() {
+  std::fprintf(stderr, "usage: rafare [--threads N] COMMAND [args...]\n\ncommands:\n");
+  for (auto& [name, c] : rafare::cli::commands()) std::fprintf(stderr, "  %-14s %s\n", name.c_str(), c.help.c_str());
+  std::fprintf(stderr, "\n`rafare COMMAND --help` describes one.\n");
+}
+
+int main(int argc, char** argv) {
+  try {
+    std::vector<char*> args(argv, argv + argc);
+    int threads = 0;
+    if (args.size() > 2 && std::string(args[1]) == "--threads") {
+      threads = std::stoi(args[2]);
+      args.erase(args.begin() + 1, args.begin() + 3);
+    }
+    rafare::set_thread_count(threads);
+    if (args.size() < 2 || std::string(args[1]) == "--help" || std::string(args[1]) == "-h") {
+      usage();
+      return args.size() < 2 ? 2 : 0;
+    }
+    auto& table = rafare::cli::commands();
+    auto it = table.find(args[1]);
+    if (it == table.end()) {
+      std::string valid;
+      for (auto& [name, c] : table) valid += (valid.empty() ? "" : ", ") + name;
+      std::fprintf(stderr, "rafare: unknown command '%s' (valid: %s)\n", args[1], valid.c_str());
+      return 2;
+    }
+    std::string prog = std::string("rafare ") + args[1];
+    std::vector<char*> sub;
+    sub.push_back(prog.data());
+    for (size_t i = 2; i < args.size(); ++i) sub.push_back(args[i]);
+    return it->second.run(static_cast<int>(sub.size()), sub.data());
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "rafare: error: %s\n", e.what());
+    return 1;
+  }
+}

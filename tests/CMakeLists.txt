@@ -1,0 +1,27 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# One test program per test file, named after it (tests/geometry/test_x.cpp ->
+# test_geometry_x), so one broken file never blocks the others' builds.
+function(rafare_tests layer libs)
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${layer}/test_*.cpp)
+  foreach(src ${srcs})
+    get_filename_component(stem ${src} NAME_WE)
+    string(REPLACE "test_" "" stem ${stem})
+    set(name test_${layer}_${stem})
+    rafare_program(${name} SOURCES ${src} LIBS ${libs} GTest::gtest GTest::gtest_main)
+    target_compile_definitions(${name} PRIVATE
+      RAFARE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" RAFARE_BINARY_DIR="${PROJECT_BINARY_DIR}")
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
+      PROPERTIES ENVIRONMENT "RAFARE_BIN=${PROJECT_BINARY_DIR}/bin")
+  endforeach()
+endfunction()
+
+rafare_tests(core rafare_core)
+rafare_tests(geometry rafare_geometry)
+rafare_tests(render rafare_render)
+rafare_tests(face rafare_face)
+rafare_tests(dataset rafare_dataset)
+if(RAFARE_WITH_TORCH)
+  rafare_tests(data rafare_data)
+endif()

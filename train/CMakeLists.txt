@@ -1,0 +1,1 @@
+# The `train` program arrives with the trainer issue.
