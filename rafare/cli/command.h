@@ -25,3 +25,6 @@ struct Registrar {
 
 #define RAFARE_COMMAND(name, help, fn) \
   static ::rafare::cli::Registrar rafare_command_##name(#name, help, fn)
+// For command names that are not identifiers (e.g. "make-dataset").
+#define RAFARE_COMMAND_NAMED(ident, name, help, fn) \
+  static ::rafare::cli::Registrar rafare_command_##ident(name, help, fn)

@@ -1,0 +1,46 @@
+// rafare make-dataset: the embedded procedural pseudo-pair dataset.
+#include <CLI/CLI.hpp>
+
+#include <chrono>
+#include <cstdio>
+
+#include "rafare/cli/command.h"
+#include "rafare/dataset/generator.h"
+
+namespace {
+
+int run_make_dataset(int argc, char** argv) {
+  rafare::dataset::GeneratorOptions o;
+  CLI::App app{"Generate the embedded pseudo 2D&3D pair dataset (layout: datasets/README.md)", argv[0]};
+  app.add_option("--out", o.out, "dataset folder")->required();
+  app.add_option("--count", o.count, "number of samples")->capture_default_str();
+  app.add_option("--resolution", o.resolution, "image size in pixels")->capture_default_str();
+  app.add_option("--grid", o.grid, "SDF grid resolution")->capture_default_str();
+  app.add_option("--band", o.band, "narrow band |d| < band (cube units)")->capture_default_str();
+  app.add_option("--points", o.points, "SDF samples per mesh")->capture_default_str();
+  app.add_option("--seed", o.seed, "random seed (same seed, same bytes)")->capture_default_str();
+  app.add_option("--jobs", o.jobs, "samples made in parallel (0 = all cores)")->capture_default_str();
+  app.add_option("--subdivision", o.subdivision, "Loop subdivision levels of the head (2: ~30k triangles)")
+      ->capture_default_str();
+  app.add_option("--max-yaw", o.max_yaw, "yaw range in degrees")->capture_default_str();
+  app.add_option("--max-pitch", o.max_pitch, "pitch range in degrees")->capture_default_str();
+  app.add_option("--max-roll", o.max_roll, "roll range in degrees")->capture_default_str();
+  app.add_flag("--overwrite", o.overwrite, "replace an existing dataset in --out");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  rafare::dataset::make_dataset(o, [](int done, int count) {
+    std::fprintf(stderr, "\rmake-dataset: %d/%d samples", done, count);
+    if (done == count) std::fprintf(stderr, "\n");
+  });
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::printf("wrote %d samples to %s in %.1f s (%.2f samples/s)\n", o.count, o.out.c_str(), s, o.count / s);
+  return 0;
+}
+
+}  // namespace
+
+RAFARE_COMMAND_NAMED(make_dataset, "make-dataset", "generate the embedded pseudo-pair dataset", run_make_dataset);

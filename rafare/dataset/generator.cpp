@@ -1,0 +1,283 @@
+#include "rafare/dataset/generator.h"
+
+#include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <mutex>
+#include <thread>
+
+#include "rafare/core/atomic_file.h"
+#include "rafare/core/error.h"
+#include "rafare/core/npy.h"
+#include "rafare/face/face_texture.h"
+#include "rafare/face/morphable_model.h"
+#include "rafare/geometry/box_filter.h"
+#include "rafare/geometry/mesh_io.h"
+#include "rafare/geometry/signed_distance.h"
+#include "rafare/render/pose.h"
+#include "rafare/render/renderer.h"
+
+namespace fs = std::filesystem;
+
+namespace rafare::dataset {
+
+std::string sample_id(int i) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "%06d", i);
+  return buf;
+}
+
+void validate(const GeneratorOptions& o) {
+  auto need = [](bool ok, const std::string& what) {
+    if (!ok) throw Error(what);
+  };
+  need(!o.out.empty(), "make-dataset: --out is required");
+  need(o.count >= 1, "make-dataset: --count " + std::to_string(o.count) + " (expected >= 1)");
+  need(o.resolution >= 32 && o.resolution <= 4096,
+       "make-dataset: --resolution " + std::to_string(o.resolution) + " (expected 32..4096)");
+  need(o.grid >= 16 && o.grid <= 1024, "make-dataset: --grid " + std::to_string(o.grid) + " (expected 16..1024)");
+  need(o.band > 0 && o.band <= 1, "make-dataset: --band " + std::to_string(o.band) + " (expected in (0, 1])");
+  need(o.points >= 1, "make-dataset: --points " + std::to_string(o.points) + " (expected >= 1)");
+  need(o.jobs >= 0, "make-dataset: --jobs " + std::to_string(o.jobs) + " (expected >= 0; 0 = all cores)");
+  need(o.subdivision >= 0 && o.subdivision <= 4,
+       "make-dataset: subdivision " + std::to_string(o.subdivision) + " (expected 0..4)");
+}
+
+namespace {
+
+uint64_t mix_seed(uint64_t seed, uint64_t i) {
+  uint64_t z = seed + 0x9E3779B97F4A7C15ull * (i + 1);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+
+void write_png(const std::string& path, const cv::Mat& img) {
+  write_atomically(path, [&](const std::string& tmp) {
+    // OpenCV picks the codec by extension, so the temporary name keeps ".png".
+    const std::string tmp_png = tmp + ".png";
+    if (!cv::imwrite(tmp_png, img)) throw Error("cannot write PNG '" + tmp_png + "'");
+    fs::rename(tmp_png, tmp);
+  });
+}
+
+cv::Mat background(face::Random& rng, int size) {
+  cv::Mat bg(size, size, CV_8UC3);
+  const int kind = rng.integer(0, 2);
+  const cv::Vec3d a(rng.uniform(), rng.uniform(), rng.uniform()), b(rng.uniform(), rng.uniform(), rng.uniform());
+  const uint64_t seed = rng.bits();
+  const double freq = rng.uniform(2, 8);
+  for (int r = 0; r < size; ++r)
+    for (int c = 0; c < size; ++c) {
+      double t = 0;
+      if (kind == 1) t = static_cast<double>(r) / size;
+      if (kind == 2) t = 0.5 + 0.5 * face::fractal_noise(c * freq / size, r * freq / size, 0.0, seed, 4);
+      const cv::Vec3d col = a * (1 - t) + b * t;
+      bg.at<cv::Vec3b>(r, c) = cv::Vec3b(cv::saturate_cast<uint8_t>(255 * col[0]), cv::saturate_cast<uint8_t>(255 * col[1]),
+                                         cv::saturate_cast<uint8_t>(255 * col[2]));
+    }
+  return bg;
+}
+
+render::Lighting lighting(face::Random& rng, nlohmann::json* meta) {
+  render::Lighting l;
+  const double ambient = rng.uniform(0.25, 0.55);
+  const Eigen::Vector3f tint(static_cast<float>(rng.uniform(0.9, 1.1)), 1.0f, static_cast<float>(rng.uniform(0.9, 1.1)));
+  l.ambient = static_cast<float>(ambient) * tint;
+  Eigen::Vector3f dir(static_cast<float>(rng.uniform(-1, 1)), static_cast<float>(rng.uniform(-0.6, 1)),
+                      static_cast<float>(rng.uniform(0.3, 1.2)));
+  l.light_direction = dir.normalized();
+  l.light_color = Eigen::Vector3f::Constant(static_cast<float>((1 - ambient) * rng.uniform(0.8, 1.1)));
+  l.model = render::Lighting::Model::kLambert;
+  (*meta)["model"] = "lambert";
+  (*meta)["ambient"] = {l.ambient.x(), l.ambient.y(), l.ambient.z()};
+  (*meta)["direction"] = {l.light_direction.x(), l.light_direction.y(), l.light_direction.z()};
+  (*meta)["color"] = {l.light_color.x(), l.light_color.y(), l.light_color.z()};
+  return l;
+}
+
+void make_sample(const GeneratorOptions& o, const face::MorphableModel& model, int index, const fs::path& dir) {
+  const uint64_t seed = mix_seed(o.seed, static_cast<uint64_t>(index));
+  face::Random rng(seed);
+  nlohmann::json meta;
+  meta["id"] = sample_id(index);
+  meta["seed"] = seed;
+
+  // Shape and appearance.
+  const face::FaceCoefficients coeffs = model.sample(rng);
+  geometry::TriangleMesh mesh = model.instance(coeffs);
+  const face::TextureParams tex = face::TextureParams::sample(rng);
+  const cv::Mat texture = face::procedural_texture(tex, 512);
+  mesh.colors = face::bake_vertex_colors(model.head(), texture, tex);
+
+  // Pose about the head's bounding-box centre, then into the cube.
+  const double yaw = rng.uniform(-o.max_yaw, o.max_yaw), pitch = rng.uniform(-o.max_pitch, o.max_pitch),
+               roll = rng.uniform(-o.max_roll, o.max_roll);
+  const Eigen::Matrix3d R = render::head_rotation(yaw, pitch, roll);
+  Eigen::Vector3d lo, hi;
+  geometry::bounds(mesh, &lo, &hi);
+  const Eigen::Vector3d centre = 0.5 * (lo + hi);
+  double radius = 0;
+  for (const auto& v : mesh.vertices) radius = std::max(radius, (v - centre).norm());
+  const Eigen::Vector2d offset(rng.uniform(-0.04, 0.04), rng.uniform(-0.04, 0.04));
+  // Frame the face as the paper's crops (face 50-90% of the frame) while the
+  // whole head stays inside the cube, away from the grid border.
+  const double radius_mm = 10.0 * radius;
+  const double mm_per_unit = std::max(rng.uniform(118.0, 135.0), radius_mm / (0.97 - offset.norm()));
+  for (auto& v : mesh.vertices) {
+    v = R * (v - centre) * (10.0 / mm_per_unit);
+    v.x() += offset.x();
+    v.y() += offset.y();
+  }
+  meta["yaw"] = yaw;
+  meta["pitch"] = pitch;
+  meta["roll"] = roll;
+  meta["rotation"] = {{R(0, 0), R(0, 1), R(0, 2)}, {R(1, 0), R(1, 1), R(1, 2)}, {R(2, 0), R(2, 1), R(2, 2)}};
+  meta["mm_per_unit"] = mm_per_unit;
+  meta["head_center"] = {offset.x(), offset.y(), 0.0};
+  meta["model"]["identity"] = coeffs.identity;
+  meta["model"]["identity_names"] = model.identity_names();
+  meta["model"]["expression"] = coeffs.expression;
+  meta["model"]["expression_names"] = model.expression_names();
+  meta["model"]["detail"] = {{"seed", coeffs.detail.seed},
+                             {"bumps", coeffs.detail.bumps},
+                             {"forehead_wrinkles", coeffs.detail.forehead_wrinkles},
+                             {"wrinkle_spacing", coeffs.detail.wrinkle_spacing},
+                             {"nasolabial", coeffs.detail.nasolabial},
+                             {"crows_feet", coeffs.detail.crows_feet}};
+  meta["model"]["subdivision"] = o.subdivision;
+  meta["texture"] = {{"seed", tex.seed}, {"skin_bgr", {tex.skin[0], tex.skin[1], tex.skin[2]}},
+                     {"hair_bgr", {tex.hair[0], tex.hair[1], tex.hair[2]}}};
+
+  // Images.
+  render::RenderOptions ro;
+  nlohmann::json light_meta;
+  ro.lighting = lighting(rng, &light_meta);
+  meta["lighting"] = light_meta;
+  ro.background_image = background(rng, o.resolution);
+  const render::RenderOutputs out = render::render(mesh, render::OrthographicCamera(o.resolution, o.resolution), ro);
+  write_png((dir / "image.png").string(), out.rgb);
+  write_png((dir / "parsing.png").string(), out.labels);
+  write_png((dir / "normal_front.png").string(), out.normal_front);
+  write_png((dir / "normal_back.png").string(), out.normal_back);
+
+  // Ground truth: mesh and SDF samples of the band.
+  if (!geometry::is_watertight_and_oriented(mesh))
+    throw Error("internal: sample " + sample_id(index) + " mesh is not watertight");
+  geometry::write_obj((dir / "mesh.obj").string(), mesh);
+  const geometry::SignedDistance sdf(mesh);
+  const geometry::BandSamples band = sdf.narrow_band(o.grid, o.band);
+  const std::vector<float> box = geometry::box_filter_band(sdf, band, 5);
+  // A uniform subset of the band: partial Fisher-Yates, then node order.
+  std::vector<size_t> pick(band.index.size());
+  for (size_t i = 0; i < pick.size(); ++i) pick[i] = i;
+  const size_t n = std::min(pick.size(), static_cast<size_t>(o.points));
+  for (size_t i = 0; i < n; ++i) {
+    const size_t j = i + static_cast<size_t>(rng.uniform() * static_cast<double>(pick.size() - i));
+    std::swap(pick[i], pick[std::min(j, pick.size() - 1)]);
+  }
+  pick.resize(n);
+  std::sort(pick.begin(), pick.end());
+  const int64_t Rg = o.grid;
+  const double h = 2.0 / o.grid;
+  std::vector<float> rows(n * 5);
+  for (size_t s = 0; s < n; ++s) {
+    const int64_t idx = band.index[pick[s]];
+    rows[5 * s + 0] = static_cast<float>(-1 + h * static_cast<double>(idx / (Rg * Rg)));
+    rows[5 * s + 1] = static_cast<float>(-1 + h * static_cast<double>((idx / Rg) % Rg));
+    rows[5 * s + 2] = static_cast<float>(-1 + h * static_cast<double>(idx % Rg));
+    rows[5 * s + 3] = band.d[pick[s]];
+    rows[5 * s + 4] = box[pick[s]];
+  }
+  write_npy<float>((dir / "sdf_samples.npy").string(), rows, {static_cast<int64_t>(n), 5});
+  meta["band_nodes"] = band.index.size();
+  write_file_atomically((dir / "meta.json").string(), meta.dump(2) + "\n");
+}
+
+}  // namespace
+
+void make_dataset(const GeneratorOptions& o, const std::function<void(int, int)>& progress) {
+  validate(o);
+  const fs::path root(o.out);
+  if (fs::exists(root / "dataset.yaml") && !o.overwrite)
+    throw Error("make-dataset: '" + (root / "dataset.yaml").string() +
+                "' exists: the folder already holds a dataset (pass --overwrite to replace it)");
+  fs::create_directories(root / "samples");
+  fs::create_directories(root / "splits");
+  if (o.overwrite) fs::remove(root / "dataset.yaml");
+
+  const face::MorphableModel model(o.subdivision);
+  int jobs = o.jobs > 0 ? o.jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  jobs = std::min(jobs, o.count);
+  std::atomic<int> next{0}, done{0};
+  std::mutex mutex;
+  std::exception_ptr failure;
+  auto worker = [&] {
+    while (true) {
+      const int i = next++;
+      if (i >= o.count) return;
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (failure) return;
+      }
+      const fs::path final_dir = root / "samples" / sample_id(i);
+      const fs::path tmp_dir = root / "samples" / ("." + sample_id(i) + ".tmp");
+      try {
+        fs::remove_all(tmp_dir);
+        fs::create_directories(tmp_dir);
+        make_sample(o, model, i, tmp_dir);
+        fs::remove_all(final_dir);
+        fs::rename(tmp_dir, final_dir);
+      } catch (...) {
+        std::error_code ec;
+        fs::remove_all(tmp_dir, ec);
+        std::lock_guard<std::mutex> lock(mutex);
+        if (!failure) failure = std::current_exception();
+        return;
+      }
+      const int d = ++done;
+      if (progress) {
+        std::lock_guard<std::mutex> lock(mutex);
+        progress(d, o.count);
+      }
+    }
+  };
+  // One sample per thread: nested OpenMP regions inside run serially, so the
+  // cores are shared by samples, not split inside one.
+  std::vector<std::thread> pool;
+  for (int t = 1; t < jobs; ++t) pool.emplace_back(worker);
+  worker();
+  for (auto& t : pool) t.join();
+  if (failure) std::rethrow_exception(failure);
+
+  // Splits: the last 10% (at least one) is test, the 10% before it val.
+  const int n_test = o.count >= 3 ? std::max(1, static_cast<int>(std::lround(0.1 * o.count))) : 0;
+  const int n_val = o.count >= 3 ? std::max(1, static_cast<int>(std::lround(0.1 * o.count))) : 0;
+  std::string train, val, test;
+  for (int i = 0; i < o.count; ++i) {
+    std::string& s = i >= o.count - n_test ? test : (i >= o.count - n_test - n_val ? val : train);
+    s += sample_id(i) + "\n";
+  }
+  write_file_atomically((root / "splits" / "train.txt").string(), train);
+  write_file_atomically((root / "splits" / "val.txt").string(), val);
+  write_file_atomically((root / "splits" / "test.txt").string(), test);
+  char yaml[1024];
+  std::snprintf(yaml, sizeof yaml,
+                "# Written by `rafare make-dataset`; layout in datasets/README.md.\n"
+                "generator: rafare-embedded\ngenerator_version: %d\ncount: %d\nresolution: %d\ngrid: %d\n"
+                "band: %.17g\npoints: %d\nseed: %llu\nsubdivision: %d\nmax_yaw: %.17g\nmax_pitch: %.17g\n"
+                "max_roll: %.17g\nsplits: {train: %d, val: %d, test: %d}\n",
+                kGeneratorVersion, o.count, o.resolution, o.grid, o.band, o.points,
+                static_cast<unsigned long long>(o.seed), o.subdivision, o.max_yaw, o.max_pitch, o.max_roll,
+                o.count - n_val - n_test, n_val, n_test);
+  write_file_atomically((root / "dataset.yaml").string(), yaml);
+}
+
+}  // namespace rafare::dataset

@@ -1,0 +1,45 @@
+#pragma once
+// The embedded pseudo 2D&3D pair generator (`rafare make-dataset`): random
+// faces of the procedural morphable model (rafare/face), posed, lit and
+// rendered by rafare/render, with ground-truth SDF samples from
+// rafare/geometry, written in the layout of datasets/README.md.
+//
+// Determinism: sample i is made from its own seed, derived from (seed, i)
+// alone, and every random number comes from face::Random, so the same options
+// write the same bytes whatever `jobs` is.
+#include <cstdint>
+#include <functional>
+#include <string>
+
+namespace rafare::dataset {
+
+struct GeneratorOptions {
+  std::string out;          // dataset folder; must not already hold a dataset.yaml unless overwrite
+  int count = 16;           // samples
+  int resolution = 512;     // image size (pixels, square)
+  int grid = 256;           // SDF grid resolution R
+  double band = 0.04;       // |d| < band nodes are sampled (cube units)
+  int points = 50000;       // SDF samples per mesh (all band nodes if fewer)
+  uint64_t seed = 0;
+  int jobs = 0;             // parallel samples; 0 = all cores
+  int subdivision = 2;      // Loop levels of the head template (2: ~30k triangles)
+  double max_yaw = 90, max_pitch = 30, max_roll = 15;  // degrees, uniform in [-max, max]
+  bool overwrite = false;
+};
+
+constexpr int kGeneratorVersion = 1;
+
+// The id of sample i: zero-padded to six digits.
+std::string sample_id(int i);
+
+// Writes the whole dataset. Each sample folder is written under a temporary
+// name and renamed when complete; dataset.yaml and the split files come last,
+// so an interrupted run never looks like a finished dataset. `progress` (may
+// be empty) is called after each finished sample with (done, count).
+void make_dataset(const GeneratorOptions& options, const std::function<void(int, int)>& progress = {});
+
+// Validates options; throws rafare::Error naming the option, its value and the
+// valid range.
+void validate(const GeneratorOptions& options);
+
+}  // namespace rafare::dataset
