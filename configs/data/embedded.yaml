@@ -1,0 +1,31 @@
+# The embedded dataset (datasets/embedded) with the loader and augmentation
+# settings spelled out. Every value equals its schema default; a config that
+# trains on this data starts with
+#   _base_: data/embedded.yaml        (path relative to that config file)
+# and overrides only what differs. `rafare config --schema` documents each key.
+data:
+  # dataset root directory (relative to the working directory)
+  root: "datasets/embedded"
+  # splits under data.root used for training and validation
+  train_split: "train"
+  val_split: "val"
+  # input image size in pixels (square) the loader resizes/validates to; >= 16
+  resolution: 512
+  # 3D query points sampled per training item; >= 1
+  points_per_item: 5000
+  # data loader worker threads; 0 = load on the training thread
+  num_workers: 2
+  # skip (and log) unreadable or invalid samples instead of failing
+  skip_bad_samples: false
+  # training-time augmentation (never applied to validation)
+  augment:
+    enabled: true
+    # crop padding around the face, as a fraction of its box size; [0, 1]
+    pad: 0.1
+    # probability of a horizontal flip; [0, 1]
+    flip_prob: 0.5
+    # random scale factor range; both > 0, scale_min <= scale_max
+    scale_min: 0.9
+    scale_max: 1.1
+    # random translation within the padding
+    translate: true

@@ -1,0 +1,19 @@
+#pragma once
+// The schema of every rafare program: each component declares its keys in a
+// declare_*_keys function and rafare_schema() composes them, so a config file
+// is checked against all of them at once.
+#include "rafare/core/config_schema.h"
+
+namespace rafare {
+
+// runtime.*: threads, seed, device ("cpu", "cuda", "cuda:N"), determinism.
+void declare_runtime_keys(Schema& schema);
+
+// data.*: dataset root, splits, image resolution, points per item, loader
+// workers, bad-sample policy and augmentation (data.augment.*).
+void declare_data_keys(Schema& schema);
+
+// The composed project schema (built once, thread-safe).
+const Schema& rafare_schema();
+
+}  // namespace rafare
