@@ -26,18 +26,21 @@ int run_make_dataset(int argc, char** argv) {
   app.add_option("--max-pitch", o.max_pitch, "pitch range in degrees")->capture_default_str();
   app.add_option("--max-roll", o.max_roll, "roll range in degrees")->capture_default_str();
   app.add_flag("--overwrite", o.overwrite, "replace an existing dataset in --out");
+  bool show_timing = false;
+  app.add_flag("--timing", show_timing, "print the time spent per stage");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   }
   const auto t0 = std::chrono::steady_clock::now();
-  rafare::dataset::make_dataset(o, [](int done, int count) {
+  const auto times = rafare::dataset::make_dataset(o, [](int done, int count) {
     std::fprintf(stderr, "\rmake-dataset: %d/%d samples", done, count);
     if (done == count) std::fprintf(stderr, "\n");
   });
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::printf("wrote %d samples to %s in %.1f s (%.2f samples/s)\n", o.count, o.out.c_str(), s, o.count / s);
+  if (show_timing) std::printf("stage times (summed over samples): %s\n", times.to_string().c_str());
   return 0;
 }
 

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -103,7 +104,22 @@ render::Lighting lighting(face::Random& rng, nlohmann::json* meta) {
   return l;
 }
 
-void make_sample(const GeneratorOptions& o, const face::MorphableModel& model, int index, const fs::path& dir) {
+class Stopwatch {
+ public:
+  double lap() {
+    const auto now = std::chrono::steady_clock::now();
+    const double s = std::chrono::duration<double>(now - last_).count();
+    last_ = now;
+    return s;
+  }
+
+ private:
+  std::chrono::steady_clock::time_point last_ = std::chrono::steady_clock::now();
+};
+
+void make_sample(const GeneratorOptions& o, const face::MorphableModel& model, int index, const fs::path& dir,
+                 StageTimes* times) {
+  Stopwatch watch;
   const uint64_t seed = mix_seed(o.seed, static_cast<uint64_t>(index));
   face::Random rng(seed);
   nlohmann::json meta;
@@ -113,10 +129,12 @@ void make_sample(const GeneratorOptions& o, const face::MorphableModel& model, i
   // Shape and appearance.
   const face::FaceCoefficients coeffs = model.sample(rng);
   geometry::TriangleMesh mesh = model.instance(coeffs);
+  times->shape += watch.lap();
   const face::TextureParams tex = face::TextureParams::sample(rng);
   const cv::Mat texture = face::procedural_texture(tex, 512);
   mesh.colors = face::bake_vertex_colors(model.head(), texture, tex);
 
+  times->texture += watch.lap();
   // Pose about the head's bounding-box centre, then into the cube.
   const double yaw = rng.uniform(-o.max_yaw, o.max_yaw), pitch = rng.uniform(-o.max_pitch, o.max_pitch),
                roll = rng.uniform(-o.max_roll, o.max_roll);
@@ -163,18 +181,23 @@ void make_sample(const GeneratorOptions& o, const face::MorphableModel& model, i
   meta["lighting"] = light_meta;
   ro.background_image = background(rng, o.resolution);
   const render::RenderOutputs out = render::render(mesh, render::OrthographicCamera(o.resolution, o.resolution), ro);
+  times->render += watch.lap();
   write_png((dir / "image.png").string(), out.rgb);
   write_png((dir / "parsing.png").string(), out.labels);
   write_png((dir / "normal_front.png").string(), out.normal_front);
   write_png((dir / "normal_back.png").string(), out.normal_back);
 
+  times->write_images += watch.lap();
   // Ground truth: mesh and SDF samples of the band.
   if (!geometry::is_watertight_and_oriented(mesh))
     throw Error("internal: sample " + sample_id(index) + " mesh is not watertight");
   geometry::write_obj((dir / "mesh.obj").string(), mesh);
+  times->write_mesh += watch.lap();
   const geometry::SignedDistance sdf(mesh);
   const geometry::BandSamples band = sdf.narrow_band(o.grid, o.band);
+  times->band += watch.lap();
   const std::vector<float> box = geometry::box_filter_band(sdf, band, 5);
+  times->box_filter += watch.lap();
   // A uniform subset of the band: partial Fisher-Yates, then node order.
   std::vector<size_t> pick(band.index.size());
   for (size_t i = 0; i < pick.size(); ++i) pick[i] = i;
@@ -199,11 +222,21 @@ void make_sample(const GeneratorOptions& o, const face::MorphableModel& model, i
   write_npy<float>((dir / "sdf_samples.npy").string(), rows, {static_cast<int64_t>(n), 5});
   meta["band_nodes"] = band.index.size();
   write_file_atomically((dir / "meta.json").string(), meta.dump(2) + "\n");
+  times->write_samples += watch.lap();
 }
 
 }  // namespace
 
-void make_dataset(const GeneratorOptions& o, const std::function<void(int, int)>& progress) {
+std::string StageTimes::to_string() const {
+  char buf[512];
+  std::snprintf(buf, sizeof buf,
+                "shape %.2f s, texture %.2f s, render %.2f s, write images %.2f s, write mesh %.2f s, "
+                "sdf band %.2f s, box filter %.2f s, write samples %.2f s",
+                shape, texture, render, write_images, write_mesh, band, box_filter, write_samples);
+  return buf;
+}
+
+StageTimes make_dataset(const GeneratorOptions& o, const std::function<void(int, int)>& progress) {
   validate(o);
   const fs::path root(o.out);
   if (fs::exists(root / "dataset.yaml") && !o.overwrite)
@@ -219,6 +252,7 @@ void make_dataset(const GeneratorOptions& o, const std::function<void(int, int)>
   std::atomic<int> next{0}, done{0};
   std::mutex mutex;
   std::exception_ptr failure;
+  StageTimes totals;
   auto worker = [&] {
     while (true) {
       const int i = next++;
@@ -232,7 +266,14 @@ void make_dataset(const GeneratorOptions& o, const std::function<void(int, int)>
       try {
         fs::remove_all(tmp_dir);
         fs::create_directories(tmp_dir);
-        make_sample(o, model, i, tmp_dir);
+        StageTimes t;
+        make_sample(o, model, i, tmp_dir, &t);
+        {
+          std::lock_guard<std::mutex> lock(mutex);
+          totals.shape += t.shape, totals.texture += t.texture, totals.render += t.render;
+          totals.write_images += t.write_images, totals.write_mesh += t.write_mesh, totals.band += t.band;
+          totals.box_filter += t.box_filter, totals.write_samples += t.write_samples;
+        }
         fs::remove_all(final_dir);
         fs::rename(tmp_dir, final_dir);
       } catch (...) {
@@ -278,6 +319,7 @@ void make_dataset(const GeneratorOptions& o, const std::function<void(int, int)>
                 static_cast<unsigned long long>(o.seed), o.subdivision, o.max_yaw, o.max_pitch, o.max_roll,
                 o.count - n_val - n_test, n_val, n_test);
   write_file_atomically((root / "dataset.yaml").string(), yaml);
+  return totals;
 }
 
 }  // namespace rafare::dataset

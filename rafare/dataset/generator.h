@@ -32,11 +32,17 @@ constexpr int kGeneratorVersion = 1;
 // The id of sample i: zero-padded to six digits.
 std::string sample_id(int i);
 
+// Seconds spent per stage, summed over samples (threads run samples in parallel).
+struct StageTimes {
+  double shape = 0, texture = 0, render = 0, write_images = 0, write_mesh = 0, band = 0, box_filter = 0, write_samples = 0;
+  std::string to_string() const;
+};
+
 // Writes the whole dataset. Each sample folder is written under a temporary
 // name and renamed when complete; dataset.yaml and the split files come last,
 // so an interrupted run never looks like a finished dataset. `progress` (may
 // be empty) is called after each finished sample with (done, count).
-void make_dataset(const GeneratorOptions& options, const std::function<void(int, int)>& progress = {});
+StageTimes make_dataset(const GeneratorOptions& options, const std::function<void(int, int)>& progress = {});
 
 // Validates options; throws rafare::Error naming the option, its value and the
 // valid range.
