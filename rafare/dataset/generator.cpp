@@ -313,8 +313,8 @@ StageTimes make_dataset(const GeneratorOptions& o, const std::function<void(int,
   std::snprintf(yaml, sizeof yaml,
                 "# Written by `rafare make-dataset`; layout in datasets/README.md.\n"
                 "generator: rafare-embedded\ngenerator_version: %d\ncount: %d\nresolution: %d\ngrid: %d\n"
-                "band: %.17g\npoints: %d\nseed: %llu\nsubdivision: %d\nmax_yaw: %.17g\nmax_pitch: %.17g\n"
-                "max_roll: %.17g\nsplits: {train: %d, val: %d, test: %d}\n",
+                "band: %.10g\npoints: %d\nseed: %llu\nsubdivision: %d\nmax_yaw: %.10g\nmax_pitch: %.10g\n"
+                "max_roll: %.10g\nsplits: {train: %d, val: %d, test: %d}\n",
                 kGeneratorVersion, o.count, o.resolution, o.grid, o.band, o.points,
                 static_cast<unsigned long long>(o.seed), o.subdivision, o.max_yaw, o.max_pitch, o.max_roll,
                 o.count - n_val - n_test, n_val, n_test);
