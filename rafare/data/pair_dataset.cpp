@@ -1,0 +1,381 @@
+#include "rafare/data/pair_dataset.h"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <yaml-cpp/yaml.h>
+
+#include "rafare/core/atomic_file.h"
+#include "rafare/core/error.h"
+#include "rafare/core/npy.h"
+#include "rafare/data/random.h"
+
+namespace fs = std::filesystem;
+
+namespace rafare {
+
+struct PairDataset::Index {
+  PairDatasetOptions options;
+  std::vector<std::string> ids;   // good samples, in split-file order
+  std::vector<std::string> dirs;  // their folders
+  std::vector<SkippedSample> skipped;
+};
+
+namespace {
+
+// A sample's files, decoded and checked, before augmentation.
+struct RawSample {
+  cv::Mat image;         // CV_8UC3, BGR as OpenCV decodes it
+  cv::Mat parsing;       // CV_8UC1, labels 0..18
+  cv::Mat normal_front;  // CV_8UC3, BGR
+  cv::Mat normal_back;
+  std::vector<float> rows;  // [n, 5] row-major: x, y, z, d, d_box5
+  int64_t n = 0;
+};
+
+std::string join(const std::string& a, const std::string& b) { return (fs::path(a) / b).string(); }
+
+const char* depth_name(int depth) {
+  switch (depth) {
+    case CV_8U: return "8-bit unsigned";
+    case CV_8S: return "8-bit signed";
+    case CV_16U: return "16-bit unsigned";
+    case CV_16S: return "16-bit signed";
+    case CV_32S: return "32-bit integer";
+    case CV_32F: return "32-bit float";
+    case CV_64F: return "64-bit float";
+    default: return "unknown depth";
+  }
+}
+
+// Decodes an 8-bit PNG with `channels` channels of size res x res.
+cv::Mat read_png(const std::string& path, int channels, int64_t res) {
+  if (!fs::is_regular_file(path)) throw Error(path + ": missing file");
+  cv::Mat m;
+  try {
+    m = cv::imread(path, cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception& e) {
+    throw Error(path + ": cannot decode the PNG: " + e.what());
+  }
+  if (m.empty()) throw Error(path + ": cannot decode the PNG (corrupt, truncated or not an image)");
+  if (m.depth() != CV_8U)
+    throw Error(path + ": PNG is " + depth_name(m.depth()) + ", expected 8-bit unsigned");
+  if (m.channels() != channels)
+    throw Error(path + ": PNG has " + std::to_string(m.channels()) + " channel(s), expected " +
+                std::to_string(channels));
+  if (m.cols != res || m.rows != res)
+    throw Error(path + ": image is " + std::to_string(m.cols) + "x" + std::to_string(m.rows) +
+                " (W x H), expected " + std::to_string(res) + "x" + std::to_string(res) +
+                " (the dataset resolution option)");
+  return m;
+}
+
+void check_meta(const std::string& path, const std::string& id) {
+  nlohmann::json meta;
+  try {
+    meta = nlohmann::json::parse(read_file(path));
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(path + ": not valid JSON: " + e.what());
+  }
+  if (!meta.is_object()) throw Error(path + ": expected a JSON object, found " + meta.type_name());
+  const auto it = meta.find("id");
+  if (it != meta.end() && it->is_string() && it->get<std::string>() != id)
+    throw Error(path + ": \"id\" is \"" + it->get<std::string>() + "\", expected the folder name \"" +
+                id + "\"");
+}
+
+RawSample load_raw(const std::string& dir, const std::string& id, int64_t res) {
+  RawSample s;
+  s.image = read_png(join(dir, "image.png"), 3, res);
+  const std::string parsing_path = join(dir, "parsing.png");
+  s.parsing = read_png(parsing_path, 1, res);
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(s.parsing, &lo, &hi);
+  if (hi >= kNumLabels)
+    throw Error(parsing_path + ": label " + std::to_string(static_cast<int>(hi)) +
+                " found, expected CelebAMask-HQ labels 0..18");
+  s.normal_front = read_png(join(dir, "normal_front.png"), 3, res);
+  s.normal_back = read_png(join(dir, "normal_back.png"), 3, res);
+
+  const std::string npy = join(dir, "sdf_samples.npy");
+  if (!fs::is_regular_file(npy)) throw Error(npy + ": missing file");
+  std::vector<int64_t> shape;
+  s.rows = read_npy_as<float>(npy, &shape, {-1, 5});
+  s.n = shape[0];
+  if (s.n == 0) throw Error(npy + ": NPY shape is [0, 5], expected [N, 5] with N >= 1");
+  for (size_t i = 0; i < s.rows.size(); ++i)
+    if (!std::isfinite(s.rows[i]))
+      throw Error(npy + ": row " + std::to_string(i / 5) + " column " + std::to_string(i % 5) +
+                  " is not finite");
+
+  const std::string meta = join(dir, "meta.json");
+  if (!fs::is_regular_file(meta)) throw Error(meta + ": missing file");
+  check_meta(meta, id);
+  return s;
+}
+
+std::string trim(const std::string& s) {
+  const char* ws = " \t\r\n";
+  const size_t b = s.find_first_not_of(ws);
+  if (b == std::string::npos) return "";
+  return s.substr(b, s.find_last_not_of(ws) - b + 1);
+}
+
+void validate(const PairDatasetOptions& o) {
+  if (o.root().empty()) throw Error("PairDatasetOptions::root is empty, expected a dataset directory");
+  if (o.split().empty()) throw Error("PairDatasetOptions::split is empty, expected e.g. \"train\"");
+  if (o.resolution() < 2)
+    throw Error("PairDatasetOptions::resolution is " + std::to_string(o.resolution()) + ", expected >= 2");
+  if (o.points_per_item() < 1)
+    throw Error("PairDatasetOptions::points_per_item is " + std::to_string(o.points_per_item()) +
+                ", expected >= 1");
+  validate(o.augment());
+}
+
+void check_dataset_yaml(const PairDatasetOptions& o) {
+  const std::string path = join(o.root(), "dataset.yaml");
+  if (!fs::is_regular_file(path))
+    throw Error(path + ": missing file (every dataset has one; see datasets/README.md)");
+  YAML::Node y;
+  try {
+    y = YAML::LoadFile(path);
+  } catch (const YAML::Exception& e) {
+    throw Error(path + ": not valid YAML: " + e.what());
+  }
+  if (!y.IsMap()) throw Error(path + ": expected a YAML mapping");
+  if (const YAML::Node r = y["resolution"]) {
+    int64_t res = 0;
+    try {
+      res = r.as<int64_t>();
+    } catch (const YAML::Exception&) {
+      throw Error(path + ": resolution is '" + r.as<std::string>("?") + "', expected an integer");
+    }
+    if (res != o.resolution())
+      throw Error(path + ": resolution is " + std::to_string(res) + ", expected " +
+                  std::to_string(o.resolution()) + " (the dataset resolution option)");
+  }
+}
+
+std::vector<std::string> read_split(const std::string& path) {
+  std::ifstream in(path);
+  if (!fs::is_regular_file(path) || !in) throw Error(path + ": split file not found");
+  std::vector<std::string> ids;
+  std::map<std::string, size_t> line_of;
+  std::string line;
+  for (size_t no = 1; std::getline(in, line); ++no) {
+    const std::string id = trim(line);
+    if (id.empty() || id[0] == '#') continue;
+    if (id.find('/') != std::string::npos || id == "." || id == "..")
+      throw Error(path + ": line " + std::to_string(no) + ": '" + id +
+                  "' is not a sample folder name");
+    const auto [it, fresh] = line_of.emplace(id, no);
+    if (!fresh)
+      throw Error(path + ": line " + std::to_string(no) + ": duplicate id '" + id + "' (first on line " +
+                  std::to_string(it->second) + ")");
+    ids.push_back(id);
+  }
+  return ids;
+}
+
+// Cheap check at construction: folder and files exist. "" when fine.
+std::string missing_file(const std::string& dir) {
+  if (!fs::is_directory(dir)) return dir + ": sample folder not found";
+  for (const std::string& f : PairDataset::required_files())
+    if (!fs::is_regular_file(join(dir, f))) return join(dir, f) + ": missing file";
+  return "";
+}
+
+}  // namespace
+
+const std::vector<std::string>& PairDataset::required_files() {
+  static const std::vector<std::string> files = {"image.png",        "parsing.png",     "normal_front.png",
+                                                 "normal_back.png",  "sdf_samples.npy", "meta.json"};
+  return files;
+}
+
+PairDataset::PairDataset(PairDatasetOptions options)
+    : epoch_(std::make_shared<std::atomic<int64_t>>(0)) {
+  validate(options);
+  if (!fs::is_directory(options.root())) throw Error(options.root() + ": dataset directory not found");
+  check_dataset_yaml(options);
+  const std::string split_path = join(join(options.root(), "splits"), options.split() + ".txt");
+  const std::vector<std::string> all = read_split(split_path);
+
+  auto index = std::make_shared<Index>();
+  index->options = options;
+  std::vector<std::string> dirs(all.size()), reasons(all.size());
+  for (size_t i = 0; i < all.size(); ++i) {
+    dirs[i] = join(join(options.root(), "samples"), all[i]);
+    reasons[i] = missing_file(dirs[i]);
+    if (!reasons[i].empty() && !options.skip_bad_samples()) throw Error(reasons[i]);
+  }
+  if (options.skip_bad_samples()) {
+    // Eager validation: decode everything once, in parallel (decoding is the
+    // cost; OpenCV's codecs are thread-safe).
+    const int64_t n = static_cast<int64_t>(all.size());
+#pragma omp parallel for schedule(dynamic)
+    for (int64_t i = 0; i < n; ++i) {
+      if (!reasons[i].empty()) continue;
+      try {
+        load_raw(dirs[i], all[i], options.resolution());
+      } catch (const std::exception& e) {
+        reasons[i] = e.what();
+      }
+    }
+  }
+  for (size_t i = 0; i < all.size(); ++i) {
+    if (reasons[i].empty()) {
+      index->ids.push_back(all[i]);
+      index->dirs.push_back(dirs[i]);
+    } else {
+      index->skipped.push_back({all[i], reasons[i]});
+    }
+  }
+  if (index->ids.empty())
+    throw Error(split_path + ": split '" + options.split() + "' has no samples" +
+                (index->skipped.empty() ? std::string()
+                                        : " left after skipping " + std::to_string(index->skipped.size()) +
+                                              " bad one(s); first: " + index->skipped.front().reason));
+  index_ = std::move(index);
+}
+
+torch::optional<size_t> PairDataset::size() const { return index_->ids.size(); }
+void PairDataset::set_epoch(int64_t epoch) { epoch_->store(epoch); }
+int64_t PairDataset::epoch() const { return epoch_->load(); }
+const std::vector<std::string>& PairDataset::ids() const { return index_->ids; }
+size_t PairDataset::skipped() const { return index_->skipped.size(); }
+const std::vector<SkippedSample>& PairDataset::skipped_samples() const { return index_->skipped; }
+const PairDatasetOptions& PairDataset::options() const { return index_->options; }
+
+const std::string& PairDataset::id(size_t index) const {
+  if (index >= index_->ids.size())
+    throw Error("PairDataset(" + index_->options.split() + "): index " + std::to_string(index) +
+                " out of range, size " + std::to_string(index_->ids.size()));
+  return index_->ids[index];
+}
+
+PairSample PairDataset::get(size_t index) { return load(index, epoch()); }
+
+namespace {
+
+torch::Tensor matrix4(const std::array<double, 16>& m) {
+  auto t = torch::empty({4, 4}, torch::kFloat32);
+  float* p = t.data_ptr<float>();
+  for (int i = 0; i < 16; ++i) p[i] = static_cast<float>(m[i]);
+  return t;
+}
+
+// BGR 8-bit normal map -> float [3, H, W] (n_x, n_y, n_z); background (0, 0, 0) -> 0.
+torch::Tensor decode_normals(const cv::Mat& bgr, bool flip) {
+  const int h = bgr.rows, w = bgr.cols;
+  auto t = torch::empty({3, h, w}, torch::kFloat32);
+  float* nx = t.data_ptr<float>();
+  float* ny = nx + static_cast<size_t>(h) * w;
+  float* nz = ny + static_cast<size_t>(h) * w;
+  const float fx = flip ? -1.0f : 1.0f;
+  for (int r = 0; r < h; ++r) {
+    const cv::Vec3b* row = bgr.ptr<cv::Vec3b>(r);
+    for (int c = 0; c < w; ++c) {
+      const size_t k = static_cast<size_t>(r) * w + c;
+      const cv::Vec3b v = row[c];
+      if (v[0] == 0 && v[1] == 0 && v[2] == 0) {
+        nx[k] = ny[k] = nz[k] = 0.0f;
+      } else {
+        nx[k] = fx * (v[2] / 127.5f - 1.0f);
+        ny[k] = v[1] / 127.5f - 1.0f;
+        nz[k] = v[0] / 127.5f - 1.0f;
+      }
+    }
+  }
+  return t;
+}
+
+}  // namespace
+
+PairSample PairDataset::load(size_t index, int64_t epoch) const {
+  const PairDatasetOptions& o = index_->options;
+  const std::string& id = this->id(index);
+  RawSample raw = load_raw(index_->dirs[index], id, o.resolution());
+
+  // Two streams so the point draws do not depend on the augmentation options.
+  const uint64_t seed = o.seed(), item = index, ep = static_cast<uint64_t>(epoch);
+  std::mt19937_64 point_rng = make_rng({seed, item, ep, 0});
+  std::mt19937_64 aug_rng = make_rng({seed, item, ep, 1});
+  const Similarity sim = draw_similarity(o.augment(), aug_rng);
+
+  const int h = raw.image.rows, w = raw.image.cols;
+  if (!sim.is_identity()) {
+    const std::array<double, 6> a = sim.pixel_matrix(w, h);
+    const cv::Mat m = (cv::Mat_<double>(2, 3) << a[0], a[1], a[2], a[3], a[4], a[5]);
+    const cv::Size size(w, h);
+    auto warp = [&](cv::Mat& img, int interp) {
+      cv::Mat out;
+      cv::warpAffine(img, out, m, size, interp, cv::BORDER_CONSTANT, cv::Scalar::all(0));
+      img = out;
+    };
+    warp(raw.image, cv::INTER_LINEAR);
+    // Labels and normals must not blend across boundaries: nearest.
+    warp(raw.parsing, cv::INTER_NEAREST);
+    warp(raw.normal_front, cv::INTER_NEAREST);
+    warp(raw.normal_back, cv::INTER_NEAREST);
+  }
+
+  PairSample s;
+  s.index = static_cast<int64_t>(index);
+  s.id = id;
+  const size_t hw = static_cast<size_t>(h) * w;
+  s.input = torch::empty({4, h, w}, torch::kFloat32);
+  s.image = torch::empty({3, h, w}, torch::kFloat32);
+  s.mask = torch::empty({1, h, w}, torch::kFloat32);
+  s.parsing = torch::empty({h, w}, torch::kInt64);
+  float* in = s.input.data_ptr<float>();
+  float* im = s.image.data_ptr<float>();
+  float* mk = s.mask.data_ptr<float>();
+  int64_t* lb = s.parsing.data_ptr<int64_t>();
+  for (int r = 0; r < h; ++r) {
+    const cv::Vec3b* px = raw.image.ptr<cv::Vec3b>(r);
+    const uint8_t* pl = raw.parsing.ptr<uint8_t>(r);
+    for (int c = 0; c < w; ++c) {
+      const size_t k = static_cast<size_t>(r) * w + c;
+      const int label = sim.flip ? flip_label(pl[c]) : pl[c];
+      const float on = is_face_label(label) ? 1.0f : 0.0f;
+      lb[k] = label;
+      mk[k] = on;
+      for (int ch = 0; ch < 3; ++ch) {
+        const float v = px[c][2 - ch] / 127.5f - 1.0f;  // BGR -> RGB
+        im[ch * hw + k] = v;
+        in[ch * hw + k] = on * v;
+      }
+      in[3 * hw + k] = on * static_cast<float>(kLabelGroup[label]) * 20.0f / 255.0f;
+    }
+  }
+  s.normal_front = decode_normals(raw.normal_front, sim.flip);
+  s.normal_back = decode_normals(raw.normal_back, sim.flip);
+
+  const int64_t n = o.points_per_item();
+  s.points = torch::empty({n, 3}, torch::kFloat32);
+  s.sdf = torch::empty({n}, torch::kFloat32);
+  s.sdf_box = torch::empty({n}, torch::kFloat32);
+  float* pt = s.points.data_ptr<float>();
+  float* d = s.sdf.data_ptr<float>();
+  float* db = s.sdf_box.data_ptr<float>();
+  for (int64_t i = 0; i < n; ++i) {
+    const float* row = &raw.rows[5 * uniform_index(point_rng, static_cast<uint64_t>(raw.n))];
+    const std::array<double, 3> p = sim.apply(row[0], row[1], row[2]);
+    for (int j = 0; j < 3; ++j) pt[3 * i + j] = static_cast<float>(p[j]);
+    d[i] = static_cast<float>(sim.scale * row[3]);
+    db[i] = static_cast<float>(sim.scale * row[4]);
+  }
+
+  s.calib = matrix4({1, 0, 0, 0, 0, -1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1});
+  s.augmentation = matrix4(sim.cube_matrix());
+  return s;
+}
+
+}  // namespace rafare

@@ -1,0 +1,141 @@
+#pragma once
+// One split of a rafare dataset (datasets/README.md is the layout contract) as a
+// LibTorch dataset of 2D&3D training pairs: the 4-channel network input, the raw
+// image and labels, the normal maps and N query points with their SDF.
+//
+// Copies share one immutable index and one epoch counter (LibTorch's data loader
+// copies the dataset into every worker thread), so set_epoch() on any copy is
+// seen by all, and get() is safe to call from several threads at once.
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <torch/arg.h>
+#include <torch/data/datasets/base.h>
+#include <torch/types.h>
+
+#include "rafare/data/augmentation.h"
+
+namespace rafare {
+
+// CelebAMask-HQ label (0..18) -> semantic group of the network input's 4th
+// channel (FACTS.md 1): value group * 20 / 255.
+inline constexpr std::array<int, 19> kLabelGroup = {8, 4, 0, 4, 2, 2, 3, 3, 6, 6,
+                                                    5, 1, 1, 7, 7, 6, 6, 6, 8};
+inline constexpr int kNumLabels = 19;
+// The face mask: skin, nose, eye_g, eyes, brows, mouth, lips.
+inline constexpr bool is_face_label(int label) {
+  return (label >= 1 && label <= 7) || (label >= 10 && label <= 12);
+}
+
+struct PairDatasetOptions {
+  PairDatasetOptions() = default;
+  PairDatasetOptions(std::string root, std::string split) : root_(std::move(root)), split_(std::move(split)) {}
+
+  // Dataset directory (holds dataset.yaml, splits/, samples/).
+  TORCH_ARG(std::string, root);
+  // Split name: reads splits/<split>.txt ("train", "val", "test").
+  TORCH_ARG(std::string, split) = "train";
+  // Expected image size (square, pixels); every PNG must be exactly this size and
+  // dataset.yaml's `resolution`, if present, must equal it.
+  TORCH_ARG(int64_t, resolution) = 512;
+  // Query points per item, drawn with replacement from sdf_samples.npy.
+  TORCH_ARG(int64_t, points_per_item) = 5000;
+  TORCH_ARG(AugmentOptions, augment);
+  // true: validate every sample at construction (decode all files, in parallel)
+  // and drop the bad ones, listed by skipped(); false: construction only checks
+  // that files exist and a bad file throws when its item is loaded.
+  TORCH_ARG(bool, skip_bad_samples) = false;
+  // Point draws and augmentation of item i in epoch e come from a generator
+  // seeded by (seed, i, e): reproducible, and different per item and per epoch.
+  TORCH_ARG(uint64_t, seed) = 0;
+};
+
+// One item. H = W = resolution, N = points_per_item. All tensors are CPU.
+struct PairSample {
+  // float32 [4, H, W]: R, G, B in [-1, 1] (v / 127.5 - 1) and the semantic channel
+  // kLabelGroup[label] * 20 / 255, all four multiplied by `mask`. RGB order, while
+  // the released code feeds BGR (FACTS.md 1): weights ported from it need their
+  // first conv's input channels 0 and 2 swapped.
+  torch::Tensor input;
+  // float32 [3, H, W]: RGB in [-1, 1], not masked (the normal nets' input).
+  torch::Tensor image;
+  // float32 [1, H, W]: 1 on face labels (is_face_label), else 0.
+  torch::Tensor mask;
+  // int64 [H, W]: CelebAMask-HQ labels 0..18 (left/right swapped on a flip).
+  torch::Tensor parsing;
+  // float32 [N, 3]: query points in the (augmented) cube frame.
+  torch::Tensor points;
+  // float32 [N]: signed distance d at `points` (cube units, > 0 outside), scaled
+  // with the scene.
+  torch::Tensor sdf;
+  // float32 [N]: d_box5, the 5x5x5 box mean of d at the same points, scaled alike.
+  torch::Tensor sdf_box;
+  // float32 [3, H, W]: camera-space normals (n_x, n_y, n_z) of the nearest
+  // (front) and farthest (back) surface, decoded n = v / 127.5 - 1; background
+  // pixels (all channels 0 in the PNG) are the zero vector, so |n| > 0.5 tells a
+  // valid pixel. n_x negated on a flip.
+  torch::Tensor normal_front;
+  torch::Tensor normal_back;
+  // float32 [4, 4]: maps a homogeneous cube-frame point to (u, v, z, 1) with
+  // (u, v) the grid_sample(align_corners=True) coordinates of `input`/`image`:
+  // diag(1, -1, 1, 1) for the orthographic camera (u = x, v = -y). Points are
+  // already in the augmented frame, so this is the same for every item; it is a
+  // field so that other cameras can be represented without changing the nets.
+  torch::Tensor calib;
+  // float32 [4, 4]: the augmentation applied, original cube frame -> this item's
+  // frame (Similarity::cube_matrix); identity when not augmented. Its scale
+  // (row 1, column 1) is the factor the SDF values were multiplied by.
+  torch::Tensor augmentation;
+  // Position in the dataset (after any skipped samples) and the sample folder name.
+  int64_t index = 0;
+  std::string id;
+};
+
+// A sample dropped by skip_bad_samples and why (the error message).
+struct SkippedSample {
+  std::string id;
+  std::string reason;
+};
+
+class PairDataset : public torch::data::datasets::Dataset<PairDataset, PairSample> {
+ public:
+  // Reads dataset.yaml and splits/<split>.txt and indexes the sample folders.
+  // Throws rafare::Error (naming the file and what was wrong) on a missing split
+  // file, a duplicate or missing id, a missing sample file, a resolution mismatch
+  // or (skip_bad_samples) a split with no good sample left.
+  explicit PairDataset(PairDatasetOptions options);
+
+  // Item `index` for the current epoch. Throws rafare::Error naming the file on a
+  // corrupt or missing PNG, wrong image size, labels > 18, NPY not float32
+  // [N, 5] or non-finite, or a meta.json that does not parse.
+  PairSample get(size_t index) override;
+  // The same for an explicit epoch (thread-safe; get() calls this).
+  PairSample load(size_t index, int64_t epoch) const;
+
+  torch::optional<size_t> size() const override;
+
+  // Epoch for the next loads; shared by all copies (and the data loader's workers).
+  void set_epoch(int64_t epoch);
+  int64_t epoch() const;
+
+  const std::string& id(size_t index) const;
+  const std::vector<std::string>& ids() const;
+  size_t skipped() const;
+  const std::vector<SkippedSample>& skipped_samples() const;
+  const PairDatasetOptions& options() const;
+
+  // The files every sample folder must hold, in the order they are checked.
+  static const std::vector<std::string>& required_files();
+
+ private:
+  struct Index;
+  std::shared_ptr<const Index> index_;
+  std::shared_ptr<std::atomic<int64_t>> epoch_;
+};
+
+}  // namespace rafare
