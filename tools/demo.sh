@@ -19,3 +19,5 @@ else
     --points 50000 --seed 0 --overwrite --timing
 fi
 "$bin" dataset-info "$out"
+# Every item through the training loader (rafare/data), augmentation on for train.
+"$bin" check-dataset "$out"

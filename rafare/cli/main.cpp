@@ -7,6 +7,9 @@
 
 #include "rafare/cli/command.h"
 #include "rafare/core/threads.h"
+#ifdef RAFARE_WITH_TORCH
+#include <ATen/Parallel.h>
+#endif
 
 namespace rafare::cli {
 std::map<std::string, Command>& commands() {
@@ -29,7 +32,10 @@ int main(int argc, char** argv) {
       threads = std::stoi(args[2]);
       args.erase(args.begin() + 1, args.begin() + 3);
     }
-    rafare::set_thread_count(threads);
+    threads = rafare::set_thread_count(threads);
+#ifdef RAFARE_WITH_TORCH
+    at::set_num_threads(threads);  // LibTorch starts with one thread on our machines
+#endif
     if (args.size() < 2 || std::string(args[1]) == "--help" || std::string(args[1]) == "-h") {
       usage();
       return args.size() < 2 ? 2 : 0;
