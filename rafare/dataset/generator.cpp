@@ -191,6 +191,9 @@ void make_sample(const GeneratorOptions& o, const face::MorphableModel& model, i
   // Ground truth: mesh and SDF samples of the band.
   if (!geometry::is_watertight_and_oriented(mesh))
     throw Error("internal: sample " + sample_id(index) + " mesh is not watertight");
+  for (const auto& v : mesh.vertices)
+    if (!v.allFinite() || v.cwiseAbs().maxCoeff() >= 1.0)
+      throw Error("internal: sample " + sample_id(index) + " has a vertex outside the cube or not finite");
   geometry::write_obj((dir / "mesh.obj").string(), mesh);
   times->write_mesh += watch.lap();
   const geometry::SignedDistance sdf(mesh);

@@ -46,6 +46,8 @@ MorphableModel::MorphableModel(int levels) : head_(&head_template(levels)) {
   const Vector3d leye_up = L(386), reye_up = L(159), leye_lo = L(374), reye_lo = L(145);
   const Vector3d lcheek = L(425), rcheek = L(205);
 
+  // Each basis lambda returns a Vector3d by value (-> Vector3d): an Eigen
+  // expression returned from a lambda would reference its dead temporaries.
   auto field = [&](auto&& f) {
     Eigen::MatrixXd B(nv, 3);
     for (int v = 0; v < nv; ++v) B.row(v) = f(H.mesh.vertices[v], normals[v], H.face_weight[v]).transpose();
@@ -62,60 +64,60 @@ MorphableModel::MorphableModel(int levels) : head_(&head_template(levels)) {
   auto sgn = [](double x) { return x >= 0 ? 1.0 : -1.0; };
 
   // Identity: global proportions, then local features.
-  add_id("head_width", [&](const Vector3d& p, const Vector3d&, double) { return Vector3d(0.05 * (p.x() - c.x()), 0, 0); });
-  add_id("face_length", [&](const Vector3d& p, const Vector3d&, double) { return Vector3d(0, 0.05 * (p.y() - c.y()), 0); });
-  add_id("head_depth", [&](const Vector3d& p, const Vector3d&, double) { return Vector3d(0, 0, 0.05 * (p.z() - c.z())); });
-  add_id("nose_protrusion", [&](const Vector3d& p, const Vector3d&, double) { return Vector3d(0, -0.05, 0.35) * gauss(p, nose, 1.6); });
-  add_id("nose_width", [&](const Vector3d& p, const Vector3d&, double) { return Vector3d(0.15 * p.x(), 0, 0) * gauss(p, nose, 1.8); });
-  add_id("nose_bridge", [&](const Vector3d& p, const Vector3d&, double) { return Vector3d(0, 0, 0.25) * gauss(p, bridge, 1.3); });
-  add_id("jaw_width", [&](const Vector3d& p, const Vector3d&, double w) {
+  add_id("head_width", [&](const Vector3d& p, const Vector3d&, double) -> Vector3d { return Vector3d(0.05 * (p.x() - c.x()), 0, 0); });
+  add_id("face_length", [&](const Vector3d& p, const Vector3d&, double) -> Vector3d { return Vector3d(0, 0.05 * (p.y() - c.y()), 0); });
+  add_id("head_depth", [&](const Vector3d& p, const Vector3d&, double) -> Vector3d { return Vector3d(0, 0, 0.05 * (p.z() - c.z())); });
+  add_id("nose_protrusion", [&](const Vector3d& p, const Vector3d&, double) -> Vector3d { return Vector3d(0, -0.05, 0.35) * gauss(p, nose, 1.6); });
+  add_id("nose_width", [&](const Vector3d& p, const Vector3d&, double) -> Vector3d { return Vector3d(0.15 * p.x(), 0, 0) * gauss(p, nose, 1.8); });
+  add_id("nose_bridge", [&](const Vector3d& p, const Vector3d&, double) -> Vector3d { return Vector3d(0, 0, 0.25) * gauss(p, bridge, 1.3); });
+  add_id("jaw_width", [&](const Vector3d& p, const Vector3d&, double w) -> Vector3d {
     return Vector3d(0.07 * p.x() * smoothstep(mouth.y() + 1.0, chin.y() + 2.0, p.y()) * w, 0, 0);
   });
-  add_id("chin", [&](const Vector3d& p, const Vector3d&, double) { return Vector3d(0, -0.25, 0.3) * gauss(p, chin, 2.2); });
-  add_id("cheeks", [&](const Vector3d& p, const Vector3d& n, double w) {
+  add_id("chin", [&](const Vector3d& p, const Vector3d&, double) -> Vector3d { return Vector3d(0, -0.25, 0.3) * gauss(p, chin, 2.2); });
+  add_id("cheeks", [&](const Vector3d& p, const Vector3d& n, double w) -> Vector3d {
     return Vector3d(0.3 * n * (gauss(p, lcheek, 2.0) + gauss(p, rcheek, 2.0)) * w);
   });
-  add_id("brow_ridge", [&](const Vector3d& p, const Vector3d&, double) {
+  add_id("brow_ridge", [&](const Vector3d& p, const Vector3d&, double) -> Vector3d {
     return Vector3d(0, 0, 0.25) * (gauss(p, lbrow, 1.6) + gauss(p, rbrow, 1.6));
   });
-  add_id("eye_spacing", [&](const Vector3d& p, const Vector3d&, double) {
+  add_id("eye_spacing", [&](const Vector3d& p, const Vector3d&, double) -> Vector3d {
     return Vector3d(0.2 * sgn(p.x()), 0, 0) * (gauss(p, leye_up, 1.6) + gauss(p, reye_up, 1.6));
   });
-  add_id("forehead_slope", [&](const Vector3d& p, const Vector3d&, double w) {
+  add_id("forehead_slope", [&](const Vector3d& p, const Vector3d&, double w) -> Vector3d {
     return Vector3d(0, 0, -0.3 * smoothstep(4.0, 8.5, p.y()) * w);
   });
-  add_id("lip_fullness", [&](const Vector3d& p, const Vector3d& n, double) { return Vector3d(0.15 * n * gauss(p, mouth, 1.0)); });
-  add_id("mouth_width", [&](const Vector3d& p, const Vector3d&, double) { return Vector3d(0.1 * p.x(), 0, 0) * gauss(p, mouth, 1.8); });
-  add_id("asymmetry", [&](const Vector3d& p, const Vector3d&, double w) { return Vector3d(0, 0, 0.12 * p.x() / 7.0 * w); });
+  add_id("lip_fullness", [&](const Vector3d& p, const Vector3d& n, double) -> Vector3d { return Vector3d(0.15 * n * gauss(p, mouth, 1.0)); });
+  add_id("mouth_width", [&](const Vector3d& p, const Vector3d&, double) -> Vector3d { return Vector3d(0.1 * p.x(), 0, 0) * gauss(p, mouth, 1.8); });
+  add_id("asymmetry", [&](const Vector3d& p, const Vector3d&, double w) -> Vector3d { return Vector3d(0, 0, 0.12 * p.x() / 7.0 * w); });
 
   // Expression. jaw_open rotates the lower face about a horizontal axis near
-  // the ears (linearised: one radian per unit is far too much, 0.25 is wide).
+  // the ears, linearised: 0.18 rad per unit opens the chin about 2.3 cm.
   const Vector3d pivot(0.0, 1.0, -3.0);
-  add_exp("jaw_open", [&](const Vector3d& p, const Vector3d&, double) {
+  add_exp("jaw_open", [&](const Vector3d& p, const Vector3d&, double) -> Vector3d {
     const double j = smoothstep(mouth.y() + 0.15, mouth.y() - 0.6, p.y()) * smoothstep(pivot.z() - 7.0, pivot.z() + 1.0, p.z());
-    return Vector3d(0, -(p.z() - pivot.z()), p.y() - pivot.y()) * 0.25 * j;
+    return Vector3d(0, -(p.z() - pivot.z()), p.y() - pivot.y()) * 0.18 * j;
   });
-  add_exp("smile", [&](const Vector3d& p, const Vector3d&, double) {
+  add_exp("smile", [&](const Vector3d& p, const Vector3d&, double) -> Vector3d {
     return Vector3d(Vector3d(0.35, 0.35, -0.25) * gauss(p, lcorner, 1.2) + Vector3d(-0.35, 0.35, -0.25) * gauss(p, rcorner, 1.2) +
                     Vector3d(0, 0.2, 0.1) * (gauss(p, lcheek, 1.8) + gauss(p, rcheek, 1.8)));
   });
-  add_exp("brow_raise", [&](const Vector3d& p, const Vector3d&, double) {
+  add_exp("brow_raise", [&](const Vector3d& p, const Vector3d&, double) -> Vector3d {
     return Vector3d(0, 0.35, 0) * (gauss(p, lbrow, 1.8) + gauss(p, rbrow, 1.8));
   });
-  add_exp("frown", [&](const Vector3d& p, const Vector3d&, double) {
+  add_exp("frown", [&](const Vector3d& p, const Vector3d&, double) -> Vector3d {
     return Vector3d(Vector3d(-0.2, -0.2, 0) * gauss(p, lbrow_in, 1.0) + Vector3d(0.2, -0.2, 0) * gauss(p, rbrow_in, 1.0));
   });
-  add_exp("pucker", [&](const Vector3d& p, const Vector3d&, double) {
+  add_exp("pucker", [&](const Vector3d& p, const Vector3d&, double) -> Vector3d {
     return Vector3d(-0.15 * p.x(), 0, 0.3) * gauss(p, mouth, 1.2);
   });
-  add_exp("squint", [&](const Vector3d& p, const Vector3d&, double) {
+  add_exp("squint", [&](const Vector3d& p, const Vector3d&, double) -> Vector3d {
     return Vector3d(Vector3d(0, -0.15, 0) * (gauss(p, leye_up, 0.7) + gauss(p, reye_up, 0.7)) +
                     Vector3d(0, 0.1, 0) * (gauss(p, leye_lo, 0.7) + gauss(p, reye_lo, 0.7)));
   });
-  add_exp("cheek_puff", [&](const Vector3d& p, const Vector3d& n, double w) {
+  add_exp("cheek_puff", [&](const Vector3d& p, const Vector3d& n, double w) -> Vector3d {
     return Vector3d(0.35 * n * (gauss(p, lcheek, 1.8) + gauss(p, rcheek, 1.8)) * w);
   });
-  add_exp("mouth_shift", [&](const Vector3d& p, const Vector3d&, double) { return Vector3d(0.3, 0, 0) * gauss(p, mouth, 1.5); });
+  add_exp("mouth_shift", [&](const Vector3d& p, const Vector3d&, double) -> Vector3d { return Vector3d(0.3, 0, 0) * gauss(p, mouth, 1.5); });
 }
 
 Eigen::MatrixXd MorphableModel::shape(const FaceCoefficients& c) const {

@@ -148,6 +148,8 @@ TEST_F(Generator, ImagesAgreeWithTheMesh) {
   const fs::path s = root_ / "samples" / dataset::sample_id(1);
   cv::Mat parsing = cv::imread((s / "parsing.png").string(), cv::IMREAD_UNCHANGED);
   cv::Mat nf = cv::imread((s / "normal_front.png").string(), cv::IMREAD_UNCHANGED);
+  ASSERT_FALSE(parsing.empty()) << s;
+  ASSERT_EQ(nf.type(), CV_8UC3) << s;
   int face = 0, mismatch = 0;
   for (int r = 0; r < parsing.rows; ++r)
     for (int c = 0; c < parsing.cols; ++c) {
