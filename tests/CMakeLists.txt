@@ -14,6 +14,9 @@ function(rafare_tests layer libs)
       RAFARE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" RAFARE_BINARY_DIR="${PROJECT_BINARY_DIR}")
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
       PROPERTIES ENVIRONMENT "RAFARE_BIN=${PROJECT_BINARY_DIR}/bin")
+    if(layer STREQUAL "cli")
+      add_dependencies(${name} rafare)
+    endif()
   endforeach()
 endfunction()
 
@@ -22,6 +25,8 @@ rafare_tests(geometry rafare_geometry)
 rafare_tests(render rafare_render)
 rafare_tests(face rafare_face)
 rafare_tests(dataset rafare_dataset)
+# tests/cli runs the built `rafare` program.
+rafare_tests(cli rafare_geometry)
 if(RAFARE_WITH_TORCH)
   rafare_tests(data rafare_data)
 endif()
