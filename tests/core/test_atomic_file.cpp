@@ -12,34 +12,14 @@
 #include <thread>
 
 #include "rafare/core/error.h"
+#include "tests/temp_dir.h"
 
 namespace fs = std::filesystem;
 using namespace rafare;
 
 namespace {
 
-class TempDir {
- public:
-  TempDir() {
-    std::string templ = (fs::temp_directory_path() / "rafare_atomic_XXXXXX").string();
-    if (!mkdtemp(templ.data())) throw std::runtime_error("mkdtemp failed");
-    path_ = templ;
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  std::string path(const std::string& rel) const { return (path_ / rel).string(); }
-  std::vector<std::string> entries() const {
-    std::vector<std::string> names;
-    for (const auto& e : fs::directory_iterator(path_)) names.push_back(e.path().filename().string());
-    std::sort(names.begin(), names.end());
-    return names;
-  }
-
- private:
-  fs::path path_;
-};
+using rafare::testing::TempDir;
 
 struct WriterFailed : std::runtime_error {
   WriterFailed() : std::runtime_error("writer failed") {}

@@ -10,6 +10,7 @@
 #include <functional>
 
 #include "rafare/core/error.h"
+#include "tests/temp_dir.h"
 #include "rafare/core/rafare_schema.h"
 
 namespace fs = std::filesystem;
@@ -17,30 +18,7 @@ using namespace rafare;
 
 namespace {
 
-// A fresh directory per test, removed afterwards.
-class TempDir {
- public:
-  TempDir() {
-    std::string templ = (fs::temp_directory_path() / "rafare_config_XXXXXX").string();
-    if (!mkdtemp(templ.data())) throw std::runtime_error("mkdtemp failed");
-    path_ = templ;
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  // Writes `text` to dir/rel (creating folders) and returns the full path.
-  std::string write(const std::string& rel, const std::string& text) const {
-    const fs::path p = path_ / rel;
-    fs::create_directories(p.parent_path());
-    std::ofstream(p) << text;
-    return p.string();
-  }
-  std::string path(const std::string& rel) const { return (path_ / rel).string(); }
-
- private:
-  fs::path path_;
-};
+using rafare::testing::TempDir;
 
 Schema test_schema() {
   Schema s;

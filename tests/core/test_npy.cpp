@@ -12,28 +12,14 @@
 
 #include "rafare/core/atomic_file.h"
 #include "rafare/core/error.h"
+#include "tests/temp_dir.h"
 
 namespace fs = std::filesystem;
 using namespace rafare;
 
 namespace {
 
-class TempDir {
- public:
-  TempDir() {
-    std::string templ = (fs::temp_directory_path() / "rafare_npy_XXXXXX").string();
-    if (!mkdtemp(templ.data())) throw std::runtime_error("mkdtemp failed");
-    path_ = templ;
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  std::string path(const std::string& rel) const { return (path_ / rel).string(); }
-
- private:
-  fs::path path_;
-};
+using rafare::testing::TempDir;
 
 std::string error_of(const std::function<void()>& f) {
   try {
