@@ -73,17 +73,4 @@ struct Similarity {
 // options.enabled() is false, without drawing.
 Similarity draw_similarity(const AugmentOptions& options, std::mt19937_64& rng);
 
-// CelebAMask-HQ label under a horizontal flip: 4<->5, 6<->7, 8<->9, others fixed.
-inline int flip_label(int label) {
-  switch (label) {
-    case 4: return 5;
-    case 5: return 4;
-    case 6: return 7;
-    case 7: return 6;
-    case 8: return 9;
-    case 9: return 8;
-    default: return label;
-  }
-}
-
 }  // namespace rafare

@@ -18,19 +18,10 @@
 #include <torch/data/datasets/base.h>
 #include <torch/types.h>
 
+#include "rafare/core/labels.h"
 #include "rafare/data/augmentation.h"
 
 namespace rafare {
-
-// CelebAMask-HQ label (0..18) -> semantic group of the network input's 4th
-// channel (FACTS.md 1): value group * 20 / 255.
-inline constexpr std::array<int, 19> kLabelGroup = {8, 4, 0, 4, 2, 2, 3, 3, 6, 6,
-                                                    5, 1, 1, 7, 7, 6, 6, 6, 8};
-inline constexpr int kNumLabels = 19;
-// The face mask: skin, nose, eye_g, eyes, brows, mouth, lips.
-inline constexpr bool is_face_label(int label) {
-  return (label >= 1 && label <= 7) || (label >= 10 && label <= 12);
-}
 
 struct PairDatasetOptions {
   PairDatasetOptions() = default;

@@ -13,7 +13,7 @@
 #include "rafare/core/atomic_file.h"
 #include "rafare/core/error.h"
 #include "rafare/core/npy.h"
-#include "rafare/face/head_template.h"
+#include "rafare/core/labels.h"
 
 namespace fs = std::filesystem;
 
@@ -36,7 +36,7 @@ std::string summarize_dataset(const std::string& root_str) {
   const std::array<double, 5> bins{0, 5, 30, 60, 90.0001};
   uintmax_t bytes = 0;
   long samples_total = 0;
-  std::array<long, face::kNumLabels> label_pixels{};
+  std::array<long, kNumLabels> label_pixels{};
   long pixels = 0;
   double mm_lo = 1e30, mm_hi = 0;
   for (const char* split : {"train", "val", "test"}) {
@@ -73,7 +73,7 @@ std::string summarize_dataset(const std::string& root_str) {
       for (int r = 0; r < parsing.rows; ++r)
         for (int c = 0; c < parsing.cols; ++c) {
           const int l = parsing.at<uint8_t>(r, c);
-          if (l < face::kNumLabels) ++label_pixels[l];
+          if (l < kNumLabels) ++label_pixels[l];
         }
       pixels += static_cast<long>(parsing.total());
       for (auto& e : fs::directory_iterator(dir))
@@ -84,13 +84,11 @@ std::string summarize_dataset(const std::string& root_str) {
   }
   if (mm_hi > 0) out << "  mm_per_unit: " << mm_lo << " .. " << mm_hi << "\n";
   out << "  sdf samples: " << samples_total << " in all\n";
-  static const char* names[] = {"bg", "skin", "nose", "eye_g", "l_eye", "r_eye", "l_brow", "r_brow", "l_ear", "r_ear",
-                                "mouth", "u_lip", "l_lip", "hair", "hat", "ear_r", "neck_l", "neck", "cloth"};
   out << "  label coverage (% of pixels):";
-  for (int l = 0; l < face::kNumLabels; ++l)
+  for (int l = 0; l < kNumLabels; ++l)
     if (label_pixels[l]) {
       char buf[64];
-      std::snprintf(buf, sizeof buf, " %s %.2f", names[l], 100.0 * label_pixels[l] / std::max(1L, pixels));
+      std::snprintf(buf, sizeof buf, " %s %.2f", kLabelNames[l], 100.0 * label_pixels[l] / std::max(1L, pixels));
       out << buf;
     }
   out << "\n  disk: " << bytes / (1024 * 1024) << " MiB\n";

@@ -16,10 +16,6 @@ namespace rafare::face {
 
 extern const char* const kMediapipeFaceObj;  // generated from datasets/template/mediapipe_face.obj
 
-bool is_face_label(int l) {
-  return (l >= kSkin && l <= kRightBrow) || l == kMouth || l == kUpperLip || l == kLowerLip;
-}
-
 const std::vector<int>& MediapipeContours::lips_outer() {
   static const std::vector<int> v{61, 146, 91, 181, 84, 17, 314, 405, 321, 375, 291,
                                   409, 270, 269, 267, 0, 37, 39, 40, 185};

@@ -9,19 +9,11 @@
 #include <array>
 #include <vector>
 
+#include "rafare/core/labels.h"
 #include "rafare/geometry/triangle_mesh.h"
 
 namespace rafare::face {
 
-// CelebAMask-HQ label ids (FACTS.md).
-enum Label : uint8_t {
-  kBackground = 0, kSkin = 1, kNose = 2, kEyeGlasses = 3, kLeftEye = 4, kRightEye = 5,
-  kLeftBrow = 6, kRightBrow = 7, kLeftEar = 8, kRightEar = 9, kMouth = 10, kUpperLip = 11,
-  kLowerLip = 12, kHair = 13, kHat = 14, kEarRing = 15, kNeckLace = 16, kNeck = 17, kCloth = 18
-};
-constexpr int kNumLabels = 19;
-// The binary face mask of FACTS.md: skin, nose, glasses, eyes, brows, mouth, lips.
-bool is_face_label(int label);
 
 // MediaPipe landmark contours (vertex indices of the 468-vertex topology),
 // closed polygons in order. "Left" is the subject's left (+x).

@@ -14,15 +14,6 @@
 
 namespace rafare::render {
 
-bool is_face_label(int label) {
-  switch (label) {
-    case 1: case 2: case 3: case 4: case 5: case 6: case 7: case 10: case 11: case 12:
-      return true;
-    default:
-      return false;
-  }
-}
-
 cv::Vec3b encode_normal(const Eigen::Vector3d& n) {
   // Round half up of a non-negative value (cheaper than lround, same result here).
   auto q = [](double v) { return static_cast<uchar>(std::clamp((v + 1.0) * 127.5, 0.0, 255.0) + 0.5); };

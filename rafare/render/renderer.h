@@ -8,6 +8,7 @@
 #include <opencv2/core.hpp>
 #include <string>
 
+#include "rafare/core/labels.h"
 #include "rafare/geometry/triangle_mesh.h"
 #include "rafare/render/camera.h"
 #include "rafare/render/shading.h"
@@ -62,6 +63,5 @@ Eigen::Vector3d decode_normal(const cv::Vec3b& bgr);
 
 // FACTS.md face mask: skin, nose, eye_g, l_eye, r_eye, l_brow, r_brow, mouth,
 // u_lip, l_lip = {1, 2, 3, 4, 5, 6, 7, 10, 11, 12}.
-bool is_face_label(int label);
 
 }  // namespace rafare::render

@@ -41,13 +41,13 @@ TEST(HeadTemplate, LabelsCoverTheFaceParts) {
   const auto& t = face::head_template(2);
   std::map<int, int> count;
   for (auto l : t.mesh.face_labels) count[l]++;
-  for (int l : {face::kSkin, face::kNose, face::kLeftEye, face::kRightEye, face::kLeftBrow, face::kRightBrow,
-                face::kMouth, face::kUpperLip, face::kLowerLip, face::kHair, face::kNeck})
+  for (int l : {rafare::kSkin, rafare::kNose, rafare::kLeftEye, rafare::kRightEye, rafare::kLeftBrow, rafare::kRightBrow,
+                rafare::kMouth, rafare::kUpperLip, rafare::kLowerLip, rafare::kHair, rafare::kNeck})
     EXPECT_GT(count[l], 20) << "label " << l;
   // The subject's left eye is on +x.
   for (size_t f = 0; f < t.mesh.faces.size(); ++f) {
-    if (t.mesh.face_labels[f] == face::kLeftEye) EXPECT_GT(t.mesh.vertices[t.mesh.faces[f][0]].x(), 0.0);
-    if (t.mesh.face_labels[f] == face::kRightEye) EXPECT_LT(t.mesh.vertices[t.mesh.faces[f][0]].x(), 0.0);
+    if (t.mesh.face_labels[f] == rafare::kLeftEye) EXPECT_GT(t.mesh.vertices[t.mesh.faces[f][0]].x(), 0.0);
+    if (t.mesh.face_labels[f] == rafare::kRightEye) EXPECT_LT(t.mesh.vertices[t.mesh.faces[f][0]].x(), 0.0);
   }
   // The nose tip is the frontmost labelled-nose region.
   const auto& tip = t.mesh.vertices[face::MediapipeContours::kNoseTip];

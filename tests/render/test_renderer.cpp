@@ -119,7 +119,7 @@ TEST(Renderer, LabelsAndMaskOfTheNearestFace) {
   for (int r = 0; r < H; ++r)
     for (int c = 0; c < W; ++c) {
       const int l = o.labels.at<uchar>(r, c);
-      EXPECT_EQ(o.mask.at<uchar>(r, c), is_face_label(l) ? 255 : 0);
+      EXPECT_EQ(o.mask.at<uchar>(r, c), rafare::is_face_label(l) ? 255 : 0);
       EXPECT_EQ(o.coverage.at<uchar>(r, c) == 255, l != 0);
     }
   // Without face_labels every covered pixel is skin.
@@ -128,7 +128,7 @@ TEST(Renderer, LabelsAndMaskOfTheNearestFace) {
   const RenderOutputs u = render(unlabelled, OrthographicCamera(W, H));
   EXPECT_EQ(cv::countNonZero(u.labels == 1), cv::countNonZero(u.coverage));
   EXPECT_EQ(cv::countNonZero(u.mask), cv::countNonZero(u.coverage));
-  EXPECT_TRUE(is_face_label(12) && is_face_label(3) && !is_face_label(8) && !is_face_label(13) && !is_face_label(0));
+  EXPECT_TRUE(rafare::is_face_label(12) && rafare::is_face_label(3) && !rafare::is_face_label(8) && !rafare::is_face_label(13) && !rafare::is_face_label(0));
 }
 
 TEST(Renderer, VertexColoursAndBackground) {
