@@ -4,7 +4,7 @@
 #include <string>
 
 #include "rafare/core/error.h"
-#include "rafare/data/random.h"
+#include "rafare/core/random.h"
 
 namespace rafare {
 

@@ -14,7 +14,7 @@
 #include "rafare/core/atomic_file.h"
 #include "rafare/core/error.h"
 #include "rafare/core/npy.h"
-#include "rafare/data/random.h"
+#include "rafare/core/random.h"
 
 namespace fs = std::filesystem;
 

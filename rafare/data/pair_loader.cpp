@@ -7,7 +7,7 @@
 
 #include "rafare/core/error.h"
 #include "rafare/core/npy.h"
-#include "rafare/data/random.h"
+#include "rafare/core/random.h"
 
 namespace rafare {
 

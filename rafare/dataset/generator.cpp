@@ -69,7 +69,7 @@ void write_png(const std::string& path, const cv::Mat& img) {
   });
 }
 
-cv::Mat background(face::Random& rng, int size) {
+cv::Mat background(Random& rng, int size) {
   cv::Mat bg(size, size, CV_8UC3);
   const int kind = rng.integer(0, 2);
   const cv::Vec3d a(rng.uniform(), rng.uniform(), rng.uniform()), b(rng.uniform(), rng.uniform(), rng.uniform());
@@ -87,7 +87,7 @@ cv::Mat background(face::Random& rng, int size) {
   return bg;
 }
 
-render::Lighting lighting(face::Random& rng, nlohmann::json* meta) {
+render::Lighting lighting(Random& rng, nlohmann::json* meta) {
   render::Lighting l;
   const double ambient = rng.uniform(0.25, 0.55);
   const Eigen::Vector3f tint(static_cast<float>(rng.uniform(0.9, 1.1)), 1.0f, static_cast<float>(rng.uniform(0.9, 1.1)));
@@ -121,7 +121,7 @@ void make_sample(const GeneratorOptions& o, const face::MorphableModel& model, i
                  StageTimes* times) {
   Stopwatch watch;
   const uint64_t seed = mix_seed(o.seed, static_cast<uint64_t>(index));
-  face::Random rng(seed);
+  Random rng(seed);
   nlohmann::json meta;
   meta["id"] = sample_id(index);
   meta["seed"] = seed;

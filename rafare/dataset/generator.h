@@ -5,7 +5,7 @@
 // rafare/geometry, written in the layout of datasets/README.md.
 //
 // Determinism: sample i is made from its own seed, derived from (seed, i)
-// alone, and every random number comes from face::Random, so the same options
+// alone, and every random number comes from rafare::Random (core/random.h), so the same options
 // write the same bytes whatever `jobs` is.
 #include <cstdint>
 #include <functional>

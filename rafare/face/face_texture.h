@@ -9,7 +9,8 @@
 #include <opencv2/core.hpp>
 
 #include "rafare/face/head_template.h"
-#include "rafare/face/random.h"
+#include "rafare/core/random.h"
+#include "rafare/face/noise.h"
 
 namespace rafare::face {
 

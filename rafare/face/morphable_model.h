@@ -16,7 +16,8 @@
 #include <vector>
 
 #include "rafare/face/head_template.h"
-#include "rafare/face/random.h"
+#include "rafare/core/random.h"
+#include "rafare/face/noise.h"
 
 namespace rafare::face {
 

@@ -51,6 +51,22 @@ class AabbTree {
   ClosestHit closest(const Eigen::Vector3d& p, double max_distance = std::numeric_limits<double>::infinity(),
                      int hint = -1) const;
 
+  // Reusable buffers for closest_cluster (one per thread).
+  struct ClusterWorkspace {
+    typedef float Lanes __attribute__((vector_size(32)));  // 8 floats
+    std::vector<int> slots;      // candidate triangle slots
+    std::vector<Lanes> planes;   // 16 Lanes per 8 candidates (structure of arrays)
+    std::vector<float> bound_sq; // per candidate, for the current point
+  };
+  // out[i] = closest(points[i], max_distance) for i < n, bit for bit, but
+  // faster for points that lie close together (a brick of grid nodes): the
+  // triangles that can be nearest to some point of the cluster's bounding box
+  // are gathered once; each point then bounds its distance to every candidate
+  // from below in float (plane and edge half-spaces, with a safety margin)
+  // and runs the exact test only on those that can still win or tie.
+  void closest_cluster(const Eigen::Vector3d* points, int n, double max_distance, ClosestHit* out,
+                       ClusterWorkspace* ws) const;
+
   // Generalised winding number of the triangles around p (Jacobson et al.
   // 2013): 1 inside a closed surface oriented counter-clockwise from outside,
   // 0 outside, summed over shells (2 where two overlap), fractional near holes.
@@ -81,6 +97,20 @@ class AabbTree {
     double radius;           // bounds |corner - center| over the subtree
   };
   void build_dipoles();
+
+  // Exact test of the triangle in `slot` under the (distance, id) rule.
+  void consider(int slot, const Eigen::Vector3d& p, double* best_sq, ClosestHit* best) const;
+
+  // Per slot: unit normal n and unit in-plane inward edge normals u_e (edge e
+  // from corner e to e+1), so the triangle is {x : n.x = off[0], u_e.x >= off[e+1]};
+  // all zero for needle-like triangles, whose bound is then 0 (always tested).
+  struct Planes {
+    double dir[4][3];
+    double off[4];
+  };
+  void build_planes();
+
+  std::vector<Planes> planes_;  // per slot
 
   std::vector<Node> nodes_;
   std::vector<Dipole> dipoles_;  // per node

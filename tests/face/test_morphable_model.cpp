@@ -32,7 +32,7 @@ TEST(MorphableModel, ZeroCoefficientsGiveTheTemplate) {
 }
 
 TEST(MorphableModel, ShapeIsLinearInTheCoefficients) {
-  face::Random rng(3);
+  Random rng(3);
   auto a = model().sample(rng), b = model().sample(rng), sum = zero();
   for (int k = 0; k < model().num_identity(); ++k) sum.identity[k] = a.identity[k] + b.identity[k];
   for (int k = 0; k < model().num_expression(); ++k) sum.expression[k] = a.expression[k] + b.expression[k];
@@ -63,7 +63,7 @@ TEST(MorphableModel, BasesAreFiniteNonTrivialAndLocal) {
 }
 
 TEST(MorphableModel, RandomFacesAreClosedFiniteAndVaried) {
-  face::Random rng(11);
+  Random rng(11);
   Eigen::MatrixXd first;
   for (int i = 0; i < 5; ++i) {
     const auto c = model().sample(rng);
@@ -93,7 +93,7 @@ TEST(MorphableModel, WrongCoefficientLengthIsAnError) {
 }
 
 TEST(FaceTexture, DeterministicAndDrawsTheEyes) {
-  face::Random rng(5);
+  Random rng(5);
   const auto p = face::TextureParams::sample(rng);
   const cv::Mat a = face::procedural_texture(p, 256), b = face::procedural_texture(p, 256);
   ASSERT_EQ(a.type(), CV_8UC3);

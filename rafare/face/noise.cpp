@@ -1,4 +1,6 @@
-#include "rafare/face/random.h"
+#include "rafare/face/noise.h"
+
+#include <cmath>
 
 namespace rafare::face {
 namespace {

@@ -1,9 +1,11 @@
 #pragma once
-// Reproducible random draws for the data layer. std::mt19937_64 and
+// Reproducible random draws. std::mt19937_64 and
 // std::seed_seq are bit-exact by the standard, but std::uniform_*_distribution
 // and std::shuffle are not (libstdc++ and libc++ differ), so the few draws the
 // loader needs are spelled out here: the same seed gives the same points,
-// augmentations and batch order on every platform.
+// augmentations, faces and batch order on every platform, so
+// `make-dataset --seed S` writes the same bytes everywhere.
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <initializer_list>
@@ -45,5 +47,30 @@ template <class T>
 void shuffle_in_place(std::vector<T>& v, std::mt19937_64& rng) {
   for (size_t i = v.size(); i > 1; --i) std::swap(v[i - 1], v[uniform_index(rng, i)]);
 }
+
+// A seeded source with the draws the generators need.
+class Random {
+ public:
+  explicit Random(uint64_t seed) : engine_(seed) {}
+  explicit Random(std::mt19937_64 engine) : engine_(std::move(engine)) {}
+  double uniform() { return uniform01(engine_); }
+  double uniform(double lo, double hi) { return rafare::uniform(engine_, lo, hi); }
+  // Uniform integer in [lo, hi_inclusive].
+  int integer(int lo, int hi_inclusive) {
+    return lo + static_cast<int>(uniform_index(engine_, static_cast<uint64_t>(hi_inclusive - lo + 1)));
+  }
+  // Standard normal by Box-Muller (std::normal_distribution is not portable).
+  double normal() {
+    const double u1 = 1.0 - uniform(), u2 = uniform();
+    return std::sqrt(-2.0 * std::log(u1)) * std::cos(6.283185307179586 * u2);
+  }
+  double normal(double mean, double sigma) { return mean + sigma * normal(); }
+  bool chance(double p) { return uniform() < p; }
+  uint64_t bits() { return engine_(); }
+  std::mt19937_64& engine() { return engine_; }
+
+ private:
+  std::mt19937_64 engine_;
+};
 
 }  // namespace rafare
