@@ -3,6 +3,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <string>
 
 #include "rafare/core/error.h"
@@ -126,6 +127,7 @@ AabbTree::AabbTree(const TriangleMesh& mesh, int leaf_size) {
   for (int s = 0; s < nf; ++s)
     for (int k = 0; k < 3; ++k) corners_[3 * s + k] = mesh.vertices[mesh.faces[order[s]][k]];
   build_dipoles();
+  build_planes();
 }
 
 int AabbTree::build(std::vector<int>& order, std::vector<Eigen::Vector3d>& centroid,
@@ -165,21 +167,23 @@ int AabbTree::build(std::vector<int>& order, std::vector<Eigen::Vector3d>& centr
   return id;
 }
 
+inline void AabbTree::consider(int s, const Eigen::Vector3d& p, double* best_sq, ClosestHit* best) const {
+  ClosestHit h = closest_sq(p, corners_[3 * s], corners_[3 * s + 1], corners_[3 * s + 2]);
+  const int id = tri_id_[s];
+  // Lexicographic (distance, triangle id): independent of the visiting order.
+  if (h.distance < *best_sq || (h.distance == *best_sq && best->triangle >= 0 && id < best->triangle)) {
+    *best_sq = h.distance;
+    *best = h;
+    best->triangle = id;
+  }
+}
+
 ClosestHit AabbTree::closest(const Eigen::Vector3d& p, double max_distance, int hint) const {
   ClosestHit best;
   double best_sq = max_distance * max_distance;
   if (!(max_distance < std::numeric_limits<double>::infinity()))
     best_sq = std::numeric_limits<double>::infinity();
-  auto consider = [&](int s) {
-    ClosestHit h = closest_sq(p, corners_[3 * s], corners_[3 * s + 1], corners_[3 * s + 2]);
-    const int id = tri_id_[s];
-    // Lexicographic (distance, triangle id): independent of the visiting order.
-    if (h.distance < best_sq || (h.distance == best_sq && best.triangle >= 0 && id < best.triangle)) {
-      best_sq = h.distance;
-      best = h;
-      best.triangle = id;
-    }
-  };
+  auto consider = [&](int s) { this->consider(s, p, &best_sq, &best); };
   if (hint >= 0 && hint < static_cast<int>(slot_of_.size())) consider(slot_of_[hint]);
   struct Entry {
     int node;
@@ -212,6 +216,195 @@ ClosestHit AabbTree::closest(const Eigen::Vector3d& p, double max_distance, int 
   }
   if (best.triangle >= 0) best.distance = std::sqrt(best_sq);
   return best;
+}
+
+void AabbTree::build_planes() {
+  const int ns = static_cast<int>(tri_id_.size());
+  planes_.assign(ns, Planes{});
+  for (int s = 0; s < ns; ++s) {
+    const Eigen::Vector3d* v = &corners_[3 * s];
+    const Eigen::Vector3d ab = v[1] - v[0], ac = v[2] - v[0];
+    const Eigen::Vector3d cr = ab.cross(ac);
+    const double area2 = cr.norm();
+    // The cross product's direction is accurate to ~1e-16 / sin(angle at corner 0):
+    // below sin 1e-6 leave the bound at zero (the triangle is always tested exactly).
+    if (!(area2 > 1e-6 * ab.norm() * ac.norm())) continue;
+    Planes& pl = planes_[s];
+    const Eigen::Vector3d n = cr / area2;
+    for (int k = 0; k < 3; ++k) pl.dir[0][k] = n[k];
+    pl.off[0] = n.dot(v[0]);
+    for (int e = 0; e < 3; ++e) {
+      const Eigen::Vector3d u = n.cross(v[(e + 1) % 3] - v[e]).normalized();
+      for (int k = 0; k < 3; ++k) pl.dir[e + 1][k] = u[k];
+      pl.off[e + 1] = u.dot(v[e]);
+    }
+  }
+}
+
+void AabbTree::closest_cluster(const Eigen::Vector3d* points, int n, double max_distance, ClosestHit* out,
+                               ClusterWorkspace* ws) const {
+  if (n <= 0) return;
+  const double inf = std::numeric_limits<double>::infinity();
+  if (n < 4) {  // not worth gathering
+    for (int i = 0; i < n; ++i) out[i] = closest(points[i], max_distance, i > 0 ? out[i - 1].triangle : -1);
+    return;
+  }
+  Eigen::Vector3d blo = points[0], bhi = points[0];
+  for (int i = 1; i < n; ++i) {
+    blo = blo.cwiseMin(points[i]);
+    bhi = bhi.cwiseMax(points[i]);
+  }
+  const Eigen::Vector3d c = 0.5 * (blo + bhi);
+  const double rho = 0.5 * (bhi - blo).norm();  // every point is within rho of c
+
+  // d(p) <= d(c) + rho for every point, and nothing beyond max_distance counts,
+  // so only triangles within min(d(c) + rho, max_distance) of the box can be nearest.
+  // The relative and absolute pads swamp double rounding.
+  const bool bounded = max_distance < inf;
+  const double reach = bounded ? (max_distance + rho) * (1 + 1e-9) + 1e-12 : inf;
+  const ClosestHit hc = closest(c, reach, ws->hint);
+  if (hc.triangle < 0) {  // every point is at least max_distance away from the surface
+    for (int i = 0; i < n; ++i) out[i] = ClosestHit();
+    return;
+  }
+  ws->hint = hc.triangle;
+  const double t = std::min(hc.distance + rho, max_distance) * (1 + 1e-9) + 1e-12;
+  const double t2 = t * t;
+
+  std::vector<int>& slots = ws->slots;
+  slots.clear();
+  double far2 = 0;  // max squared distance of a candidate's corner from c
+  {
+    auto box_box_sq = [&](const double* lo, const double* hi) {
+      double d = 0;
+      for (int k = 0; k < 3; ++k) {
+        const double e = std::max({lo[k] - bhi[k], 0.0, blo[k] - hi[k]});
+        d += e * e;
+      }
+      return d;
+    };
+    int stack[128];
+    int top = 0;
+    stack[top++] = 0;
+    while (top > 0) {
+      const Node& nd = nodes_[stack[--top]];
+      if (box_box_sq(nd.lo, nd.hi) > t2) continue;
+      if (nd.count == 0) {
+        stack[top++] = nd.first;
+        stack[top++] = static_cast<int>(&nd - nodes_.data()) + 1;
+        continue;
+      }
+      for (int s = nd.first; s < nd.first + nd.count; ++s) {
+        const Eigen::Vector3d* v = &corners_[3 * s];
+        const Eigen::Vector3d lo = v[0].cwiseMin(v[1]).cwiseMin(v[2]), hi = v[0].cwiseMax(v[1]).cwiseMax(v[2]);
+        if (box_box_sq(lo.data(), hi.data()) > t2) continue;
+        slots.push_back(s);
+        for (int k = 0; k < 3; ++k) far2 = std::max(far2, (v[k] - c).squaredNorm());
+      }
+    }
+  }
+  const int m = static_cast<int>(slots.size());
+  if (m == 0) {
+    for (int i = 0; i < n; ++i) out[i] = ClosestHit();
+    return;
+  }
+
+  // Structure of arrays, kLanes candidates per block: for plane q (0: face, 1..3:
+  // edges) lanes [4q + 0..2] hold its direction and [4q + 3] its offset
+  // relative to c (in double, then rounded).
+  using Lanes = ClusterWorkspace::Lanes;
+  constexpr int kLanes = sizeof(Lanes) / sizeof(float);
+  const int blocks = (m + kLanes - 1) / kLanes;
+  ws->planes.assign(16 * static_cast<size_t>(blocks), Lanes{});
+  for (int j = m; j < blocks * kLanes; ++j)  // padding: face plane offset -1e30, bound +inf
+    ws->planes[16 * static_cast<size_t>(j / kLanes) + 3][j % kLanes] = -1e30f;
+  for (int j = 0; j < m; ++j) {
+    const Planes& pl = planes_[slots[j]];
+    Lanes* blk = &ws->planes[16 * static_cast<size_t>(j / kLanes)];
+    const int lane = j % kLanes;
+    for (int q = 0; q < 4; ++q) {
+      const double* d = pl.dir[q];
+      blk[4 * q + 0][lane] = static_cast<float>(d[0]);
+      blk[4 * q + 1][lane] = static_cast<float>(d[1]);
+      blk[4 * q + 2][lane] = static_cast<float>(d[2]);
+      blk[4 * q + 3][lane] = static_cast<float>(pl.off[q] - (d[0] * c[0] + d[1] * c[1] + d[2] * c[2]));
+    }
+  }
+  // Float error of the bound: a few units of 6e-8 times the magnitudes
+  // involved (|p - c| <= rho, plane offsets <= sqrt(far2)); 1e-5 leaves a wide pad.
+  const double margin = 1e-5 * (std::sqrt(far2) + rho) + 1e-300;
+  auto threshold = [&](double best_sq) {
+    if (!(best_sq < inf)) return std::numeric_limits<float>::infinity();
+    const double r = std::sqrt(best_sq) + margin;
+    return static_cast<float>(r * r * (1 + 1e-6));
+  };
+  ws->bound_sq.resize(kLanes * static_cast<size_t>(blocks));
+  float* bsq = ws->bound_sq.data();
+
+  typedef int32_t Ints __attribute__((vector_size(sizeof(Lanes))));
+  auto any_lane = [](Ints mask) {
+    uint64_t u[sizeof(Ints) / 8];
+    std::memcpy(u, &mask, sizeof mask);
+    uint64_t any = 0;
+    for (const uint64_t w : u) any |= w;
+    return any != 0;
+  };
+  Ints lane_index;
+  for (int l = 0; l < kLanes; ++l) lane_index[l] = l;
+
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d& p = points[i];
+    const float qx = static_cast<float>(p[0] - c[0]), qy = static_cast<float>(p[1] - c[1]),
+                qz = static_cast<float>(p[2] - c[2]);
+    const Lanes zero = {};
+    // Lower bound of the squared distance to each candidate: the triangle lies
+    // in its plane and in each edge's inner half-plane, so
+    // |p - x|^2 >= (n.p - n.a)^2 + max_e(u_e.v_e - u_e.p, 0)^2 for x on it.
+    // Padding lanes come out as +inf. Tracks the smallest bound per lane.
+    Lanes min_lb = zero + std::numeric_limits<float>::infinity();
+    Ints min_at = lane_index;
+    for (int b = 0; b < blocks; ++b) {
+      const Lanes* P = &ws->planes[16 * static_cast<size_t>(b)];
+      const Lanes h = P[0] * qx + P[1] * qy + P[2] * qz - P[3];
+      const Lanes s0 = P[4] * qx + P[5] * qy + P[6] * qz - P[7];
+      const Lanes s1 = P[8] * qx + P[9] * qy + P[10] * qz - P[11];
+      const Lanes s2 = P[12] * qx + P[13] * qy + P[14] * qz - P[15];
+      Lanes e = s0 < s1 ? s0 : s1;
+      e = e < s2 ? e : s2;
+      e = e < zero ? e : zero;
+      const Lanes lb = h * h + e * e;
+      std::memcpy(bsq + kLanes * b, &lb, sizeof lb);
+      const Ints lower = lb < min_lb;
+      min_lb = lower ? lb : min_lb;
+      min_at = lower ? lane_index + b * kLanes : min_at;
+    }
+    // Exact tests: first the candidate with the smallest bound (usually the
+    // answer), then every candidate whose bound does not exclude it.
+    int first = min_at[0];
+    for (int l = 1; l < kLanes; ++l)
+      if (min_lb[l] < min_lb[0] || (min_lb[l] == min_lb[0] && min_at[l] < first)) {
+        min_lb[0] = min_lb[l];
+        first = min_at[l];
+      }
+    ClosestHit best;
+    double best_sq = max_distance * max_distance;
+    if (!bounded) best_sq = inf;
+    consider(slots[first], p, &best_sq, &best);
+    float thr = threshold(best_sq);
+    for (int b = 0; b < blocks; ++b) {
+      Lanes lb;
+      std::memcpy(&lb, bsq + kLanes * b, sizeof lb);
+      if (!any_lane(lb <= thr)) continue;
+      for (int j = b * kLanes; j < std::min(m, (b + 1) * kLanes); ++j) {
+        if (!(bsq[j] <= thr) || j == first) continue;
+        const double before = best_sq;
+        consider(slots[j], p, &best_sq, &best);
+        if (best_sq != before) thr = threshold(best_sq);
+      }
+    }
+    if (best.triangle >= 0) best.distance = std::sqrt(best_sq);
+    out[i] = best;
+  }
 }
 
 void AabbTree::build_dipoles() {

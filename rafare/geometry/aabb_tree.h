@@ -53,10 +53,11 @@ class AabbTree {
 
   // Reusable buffers for closest_cluster (one per thread).
   struct ClusterWorkspace {
-    typedef float Lanes __attribute__((vector_size(32)));  // 8 floats
+    typedef float Lanes __attribute__((vector_size(16)));  // 4 floats (one SSE register)
     std::vector<int> slots;      // candidate triangle slots
-    std::vector<Lanes> planes;   // 16 Lanes per 8 candidates (structure of arrays)
+    std::vector<Lanes> planes;   // 16 Lanes per 4 candidates (structure of arrays)
     std::vector<float> bound_sq; // per candidate, for the current point
+    int hint = -1;               // nearest triangle to the previous cluster's centre
   };
   // out[i] = closest(points[i], max_distance) for i < n, bit for bit, but
   // faster for points that lie close together (a brick of grid nodes): the

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <string>
 
@@ -43,33 +45,17 @@ void pass(const std::vector<float>& src, std::vector<float>& dst, int R, int axi
   }
 }
 
-// In-place dilation of a byte mask by r nodes along `axis`, restricted to the grid.
-void dilate(std::vector<uint8_t>& m, int R, int axis, int r) {
-  const int64_t stride[3] = {static_cast<int64_t>(R) * R, R, 1};
-  const int b = (axis + 1) % 3, c = (axis + 2) % 3;
-#pragma omp parallel
-  {
-    std::vector<uint8_t> line(R);
-#pragma omp for collapse(2) schedule(static)
-    for (int ib = 0; ib < R; ++ib)
-      for (int ic = 0; ic < R; ++ic) {
-        const int64_t base = ib * stride[b] + ic * stride[c];
-        const int64_t s = stride[axis];
-        bool any = false;
-        for (int x = 0; x < R; ++x) any |= (line[x] = m[base + x * s]) != 0;
-        if (!any) continue;
-        int last = -(1 << 30);  // last set position seen so far
-        for (int x = 0; x < R; ++x) {
-          if (line[x]) last = x;
-          if (x - last <= r) m[base + x * s] = 1;
-        }
-        last = 1 << 30;
-        for (int x = R - 1; x >= 0; --x) {
-          if (line[x]) last = x;
-          if (last - x <= r) m[base + x * s] = 1;
-        }
-      }
+// dst[x] |= src[x] for x < len, eight bytes at a time.
+void or_into(uint8_t* __restrict dst, const uint8_t* __restrict src, int64_t len) {
+  int64_t x = 0;
+  for (; x + 8 <= len; x += 8) {
+    uint64_t u, v;
+    std::memcpy(&u, dst + x, 8);
+    std::memcpy(&v, src + x, 8);
+    u |= v;
+    std::memcpy(dst + x, &u, 8);
   }
+  for (; x < len; ++x) dst[x] |= src[x];
 }
 
 }  // namespace
@@ -99,80 +85,154 @@ std::vector<float> box_filter_band(const SignedDistance& sdf, const BandSamples&
   const int r = k / 2;
   const double h = 2.0 / R;
 
-  // Needed nodes: the band dilated by r on each axis (clamped neighbourhoods
-  // never leave the grid, so this is exactly the set they read).
+  // Needed nodes: the band dilated by r on each axis, restricted to the grid
+  // (clamped neighbourhoods never leave it, so this is exactly the set they
+  // read). Separably: along k while marking, along j per i-slab, and along i
+  // while listing the nodes.
   std::vector<uint8_t> mask(static_cast<size_t>(R3), 0);
+  std::vector<uint8_t> slab_used(R, 0);  // slab holds a band node
   double max_abs = 0;
   for (size_t n = 0; n < band.index.size(); ++n) {
     const int64_t idx = band.index[n];
     if (idx < 0 || idx >= R3 || (n > 0 && idx <= band.index[n - 1]))
       throw Error("box_filter_band: band index " + std::to_string(idx) + " at " + std::to_string(n) +
                   " out of range or not ascending (R = " + std::to_string(R) + ")");
-    mask[idx] = 1;
+    const int kk = static_cast<int>(idx % R);
+    const int k0 = std::max(kk - r, 0), k1 = std::min(kk + r, R - 1);
+    std::memset(&mask[idx - kk + k0], 1, k1 - k0 + 1);
+    slab_used[idx / R2] = 1;
     max_abs = std::max(max_abs, static_cast<double>(std::abs(band.d[n])));
   }
-  for (int axis = 0; axis < 3; ++axis) dilate(mask, R, axis, r);
-
-  // Sorted needed nodes and, per (i,j) column, where its nodes start.
-  // Band nodes take their stored value (value_of_band = its position in band);
-  // only the rim around the band is queried.
-  std::vector<int64_t> need, known;
-  std::vector<int64_t> col_start(R2 + 1, 0);
-  size_t b = 0;
-  for (int64_t idx = 0; idx < R3; ++idx)
-    if (mask[idx]) {
-      const bool in_band = b < band.index.size() && band.index[b] == idx;
-      known.push_back(in_band ? static_cast<int64_t>(b++) : -1);
-      need.push_back(idx);
-      ++col_start[idx / R + 1];
+#pragma omp parallel
+  {
+    std::vector<uint8_t> slab(static_cast<size_t>(R2));
+#pragma omp for schedule(dynamic, 4)
+    for (int i = 0; i < R; ++i) {
+      if (!slab_used[i]) continue;
+      uint8_t* m = &mask[i * R2];
+      std::memcpy(slab.data(), m, R2);
+      for (int j = 0; j < R; ++j)
+        for (int jj = std::max(j - r, 0); jj <= std::min(j + r, R - 1); ++jj)
+          if (jj != j) or_into(m + static_cast<int64_t>(j) * R, slab.data() + static_cast<int64_t>(jj) * R, R);
     }
+  }
+
+  // Sorted needed nodes; band nodes take their stored value, only the rim
+  // around the band is queried.
+  std::vector<int64_t> need, rim;
+  std::vector<size_t> rim_at;  // position in need of each rim node
+  std::vector<float> value;
+  std::vector<int64_t> slab_start(R + 1, 0);  // need position where each i-slab starts
+  size_t b = 0;
+  auto add = [&](int64_t idx) {
+    if (b < band.index.size() && band.index[b] == idx) {
+      value.push_back(band.d[b++]);
+    } else {
+      rim_at.push_back(need.size());
+      rim.push_back(idx);
+      value.push_back(0);
+    }
+    need.push_back(idx);
+  };
+  for (int i = 0; i < R; ++i) {
+    slab_start[i] = static_cast<int64_t>(need.size());
+    const int i0 = std::max(i - r, 0), i1 = std::min(i + r, R - 1);
+    bool any = false;
+    for (int ii = i0; ii <= i1; ++ii) any |= slab_used[ii] != 0;
+    if (!any) continue;
+    const int64_t base = i * R2;
+    int64_t x = 0;
+    for (; x + 8 <= R2; x += 8) {
+      uint64_t w = 0;
+      for (int ii = i0; ii <= i1; ++ii) {
+        uint64_t v;
+        std::memcpy(&v, &mask[ii * R2 + x], 8);
+        w |= v;
+      }
+      if (w == 0) continue;
+      for (int t = 0; t < 8; ++t) {
+        bool set = false;
+        for (int ii = i0; ii <= i1; ++ii) set |= mask[ii * R2 + x + t] != 0;
+        if (set) add(base + x + t);
+      }
+    }
+    for (; x < R2; ++x) {
+      bool set = false;
+      for (int ii = i0; ii <= i1; ++ii) set |= mask[ii * R2 + x] != 0;
+      if (set) add(base + x);
+    }
+  }
+  slab_start[R] = static_cast<int64_t>(need.size());
   mask = {};
-  for (int64_t c = 0; c < R2; ++c) col_start[c + 1] += col_start[c];
 
   // Every needed node is within r*h*sqrt(3) of a band node, so this bound is exact.
   const double bound = (max_abs + r * h * std::sqrt(3.0)) * (1 + 1e-6) + 1e-9;
-  std::vector<float> value(need.size());
-  const auto nn = static_cast<int64_t>(need.size());
-  constexpr int64_t kChunk = 512;  // nodes are in column order: each seeds the next
-#pragma omp parallel for schedule(dynamic, 1)
-  for (int64_t n0 = 0; n0 < nn; n0 += kChunk) {
-    int hint = -1;
-    for (int64_t n = n0; n < std::min(nn, n0 + kChunk); ++n) {
-      if (known[n] >= 0) {
-        value[n] = band.d[known[n]];
-        continue;
+  {
+    std::vector<float> rim_value(rim.size());
+    sdf.bounded_nodes(R, rim.data(), rim.size(), bound, rim_value.data());
+    for (size_t n = 0; n < rim.size(); ++n) {
+      float v = rim_value[n];
+      if (std::isinf(v)) {  // cannot happen for a consistent band; stay exact anyway
+        const int64_t idx = rim[n];
+        v = static_cast<float>(sdf(Eigen::Vector3d(-1 + h * static_cast<int>(idx / R2),
+                                                   -1 + h * static_cast<int>((idx / R) % R),
+                                                   -1 + h * static_cast<int>(idx % R))));
       }
-      const int64_t idx = need[n];
-      const Eigen::Vector3d p(-1 + h * static_cast<int>(idx / R2), -1 + h * static_cast<int>((idx / R) % R),
-                              -1 + h * static_cast<int>(idx % R));
-      double d = sdf.bounded(p, bound, &hint);
-      if (std::isinf(d)) d = sdf(p);  // cannot happen for a consistent band; stay exact anyway
-      value[n] = static_cast<float>(d);
+      value[rim_at[n]] = v;
     }
   }
 
+  // The k^3 sums, in the order di, dj, dk (outer to inner) for every node, so
+  // the result does not depend on how nodes are grouped. Each thread keeps the
+  // k i-slabs around its current slab as dense R^2 planes (slot i mod k; only
+  // needed nodes are written, and only those are read), and sums kLanes
+  // nodes of one slab side by side for instruction-level parallelism.
   std::vector<float> out(band.index.size());
-  const auto nb = static_cast<int64_t>(band.index.size());
   const double inv = 1.0 / (static_cast<double>(k) * k * k);
-#pragma omp parallel for schedule(dynamic, 1024)
-  for (int64_t n = 0; n < nb; ++n) {
-    const int64_t idx = band.index[n];
-    const int i = static_cast<int>(idx / R2), j = static_cast<int>((idx / R) % R), kk = static_cast<int>(idx % R);
-    const int k0 = std::max(kk - r, 0);
-    double sum = 0;
-    for (int di = -r; di <= r; ++di) {
-      const int ii = clampi(i + di, R);
-      for (int dj = -r; dj <= r; ++dj) {
-        const int jj = clampi(j + dj, R);
-        const int64_t col = static_cast<int64_t>(ii) * R + jj;
-        // The column holds k0..k0+2r (clamped) contiguously: find k0 once.
-        const int64_t* first = need.data() + col_start[col];
-        const int64_t* last = need.data() + col_start[col + 1];
-        const int64_t pos = std::lower_bound(first, last, col * R + k0) - need.data();
-        for (int dk = -r; dk <= r; ++dk) sum += value[pos + (clampi(kk + dk, R) - k0)];
+  std::vector<int64_t> band_slab(R + 1, 0);
+  for (const int64_t idx : band.index) ++band_slab[idx / R2 + 1];
+  for (int i = 0; i < R; ++i) band_slab[i + 1] += band_slab[i];
+#pragma omp parallel
+  {
+    std::vector<float> planes(static_cast<size_t>(k) * R2);
+    std::vector<int> loaded(k, -1);  // slab held by each slot
+    constexpr int kLanes = 4;
+    std::vector<const float*> plane(k);  // plane of slab clamp(i + di), di = -r..r
+    std::vector<int> koff(static_cast<size_t>(kLanes) * k);  // clamped k + dk per lane
+#pragma omp for schedule(static)
+    for (int i = 0; i < R; ++i) {
+      if (band_slab[i] == band_slab[i + 1]) continue;
+      for (int di = -r; di <= r; ++di) {
+        const int ii = clampi(i + di, R);
+        const int slot = ii % k;
+        if (loaded[slot] != ii) {
+          float* dst = planes.data() + slot * R2;
+          for (int64_t n = slab_start[ii]; n < slab_start[ii + 1]; ++n) dst[need[n] - ii * R2] = value[n];
+          loaded[slot] = ii;
+        }
+        plane[di + r] = planes.data() + slot * R2;
+      }
+      for (int64_t n0 = band_slab[i]; n0 < band_slab[i + 1]; n0 += kLanes) {
+        const int lanes = static_cast<int>(std::min<int64_t>(kLanes, band_slab[i + 1] - n0));
+        int jj[kLanes], kk[kLanes];
+        for (int l = 0; l < kLanes; ++l) {
+          const int64_t idx = band.index[n0 + std::min(l, lanes - 1)];  // pad with the last node
+          jj[l] = static_cast<int>((idx / R) % R);
+          kk[l] = static_cast<int>(idx % R);
+        }
+        for (int l = 0; l < kLanes; ++l)
+          for (int dk = -r; dk <= r; ++dk) koff[l * k + dk + r] = clampi(kk[l] + dk, R);
+        double sum[kLanes] = {};
+        for (int di = 0; di < k; ++di)
+          for (int dj = -r; dj <= r; ++dj) {
+            const float* row[kLanes];
+            for (int l = 0; l < kLanes; ++l) row[l] = plane[di] + static_cast<int64_t>(clampi(jj[l] + dj, R)) * R;
+            for (int dk = 0; dk < k; ++dk)
+              for (int l = 0; l < kLanes; ++l) sum[l] += row[l][koff[l * k + dk]];
+          }
+        for (int l = 0; l < lanes; ++l) out[n0 + l] = static_cast<float>(sum[l] * inv);
       }
     }
-    out[n] = static_cast<float>(sum * inv);
   }
   return out;
 }

@@ -19,7 +19,8 @@ Grid box_filter(const Grid& grid, int k);
 // neighbourhood: equal, up to summation order, to box_filter(sdf.dense_grid(R), k)
 // at those nodes. `band` must come from sdf.narrow_band (its d values are
 // taken as the SDF at its nodes); the rim of neighbours outside it is
-// evaluated, each node once. Memory: R^3 bytes for a mask plus the values.
+// evaluated, each node once (SignedDistance::bounded_nodes). Memory: R^3
+// bytes for a mask, the values, and k R^2 floats per thread for the sums.
 std::vector<float> box_filter_band(const SignedDistance& sdf, const BandSamples& band, int k);
 
 }  // namespace rafare::geometry

@@ -3,6 +3,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <string>
 #include <unordered_map>
@@ -130,6 +131,76 @@ void SignedDistance::query(const float* points, size_t n, float* out) const {
   }
 }
 
+void SignedDistance::bounded_nodes(int resolution, const int64_t* index, size_t n, double max_distance,
+                                   float* out) const {
+  check_resolution(resolution, "SignedDistance::bounded_nodes");
+  const int R = resolution;
+  const int64_t R2 = static_cast<int64_t>(R) * R;
+  for (size_t c = 0; c < n; ++c)
+    if (index[c] < 0 || index[c] >= R2 * R)
+      throw Error("SignedDistance::bounded_nodes: node index " + std::to_string(index[c]) + " at " +
+                  std::to_string(c) + " outside the " + std::to_string(R) + "^3 grid");
+  // Visit the nodes sorted by index (a permutation when not already sorted),
+  // so that each slab of kBrick i-layers is one contiguous run.
+  constexpr int kShift = 2, kBrick = 1 << kShift;
+  std::vector<int64_t> sorted;
+  if (!std::is_sorted(index, index + n)) {
+    sorted.resize(n);
+    for (size_t c = 0; c < n; ++c) sorted[c] = static_cast<int64_t>(c);
+    std::sort(sorted.begin(), sorted.end(), [&](int64_t a, int64_t b) { return index[a] < index[b]; });
+  }
+  auto at = [&](size_t c) { return sorted.empty() ? static_cast<int64_t>(c) : sorted[c]; };
+  std::vector<size_t> slab_start;  // runs with equal i >> kShift
+  for (size_t c = 0; c < n; ++c)
+    if (c == 0 || (index[at(c)] / R2) >> kShift != (index[at(c - 1)] / R2) >> kShift) slab_start.push_back(c);
+  slab_start.push_back(n);
+
+  const int nb = (R + kBrick - 1) / kBrick;  // bricks per axis
+  const double h = 2.0 / R;
+  const auto slabs = static_cast<int64_t>(slab_start.size()) - 1;
+#pragma omp parallel
+  {
+    AabbTree::ClusterWorkspace ws;
+    std::vector<int> count(static_cast<size_t>(nb) * nb + 1);
+    std::vector<int64_t> order;  // positions in index, bucketed by brick
+    std::vector<Eigen::Vector3d> points;
+    std::vector<ClosestHit> hits;
+#pragma omp for schedule(dynamic, 1)
+    for (int64_t sl = 0; sl < slabs; ++sl) {
+      const size_t begin = slab_start[sl], end = slab_start[sl + 1];
+      // Counting sort of the slab's nodes by brick (j >> kShift, k >> kShift).
+      auto brick = [&](int64_t idx) {
+        return static_cast<int>((((idx / R) % R) >> kShift) * nb + ((idx % R) >> kShift));
+      };
+      std::fill(count.begin(), count.end(), 0);
+      for (size_t c = begin; c < end; ++c) ++count[brick(index[at(c)]) + 1];
+      for (size_t b = 0; b + 1 < count.size(); ++b) count[b + 1] += count[b];
+      order.resize(end - begin);
+      for (size_t c = begin; c < end; ++c) order[count[brick(index[at(c)])]++] = at(c);
+      // count[b] is now the end of brick b's run (and the start of b + 1's).
+      size_t first = 0;
+      for (size_t b = 0; b + 1 < count.size() && first < order.size(); ++b) {
+        const size_t last = static_cast<size_t>(count[b]);
+        if (last == first) continue;
+        points.clear();
+        for (size_t o = first; o < last; ++o) {
+          const int64_t idx = index[order[o]];
+          points.emplace_back(-1 + h * static_cast<int>(idx / R2), -1 + h * static_cast<int>((idx / R) % R),
+                              -1 + h * static_cast<int>(idx % R));
+        }
+        hits.resize(points.size());
+        tree_.closest_cluster(points.data(), static_cast<int>(points.size()), max_distance, hits.data(), &ws);
+        for (size_t o = first; o < last; ++o) {
+          const ClosestHit& hit = hits[o - first];
+          out[order[o]] = hit.triangle < 0 ? std::numeric_limits<float>::infinity()
+                                           : static_cast<float>(signed_from(points[o - first], hit));
+        }
+        first = last;
+      }
+    }
+  }
+}
+
 Grid SignedDistance::dense_grid(int resolution) const {
   check_resolution(resolution, "SignedDistance::dense_grid");
   Grid g(resolution, 0.0f);
@@ -200,7 +271,15 @@ BandSamples SignedDistance::narrow_band(int resolution, double band) const {
   }
 
   std::vector<int64_t> cand;
-  for (size_t i = 0; i < mask.size(); ++i)
+  size_t i = 0;
+  for (; i + 8 <= mask.size(); i += 8) {  // skip empty runs eight bytes at a time
+    uint64_t w;
+    std::memcpy(&w, &mask[i], 8);
+    if (w == 0) continue;
+    for (size_t t = i; t < i + 8; ++t)
+      if (mask[t]) cand.push_back(static_cast<int64_t>(t));
+  }
+  for (; i < mask.size(); ++i)
     if (mask[i]) cand.push_back(static_cast<int64_t>(i));
   mask = {};
 
@@ -208,18 +287,7 @@ BandSamples SignedDistance::narrow_band(int resolution, double band) const {
   const double bound = band * (1 + 1e-6) + 1e-12;
   std::vector<float> dv(cand.size());
   const auto nc = static_cast<int64_t>(cand.size());
-  constexpr int64_t kChunk = 512;  // candidates are in column order: each seeds the next
-#pragma omp parallel for schedule(dynamic, 1)
-  for (int64_t c0 = 0; c0 < nc; c0 += kChunk) {
-    int hint = -1;
-    for (int64_t c = c0; c < std::min(nc, c0 + kChunk); ++c) {
-      const int64_t idx = cand[c];
-      const int i = static_cast<int>(idx / stride[0]), j = static_cast<int>((idx / R) % R),
-                k = static_cast<int>(idx % R);
-      const double d = bounded(Eigen::Vector3d(-1 + h * i, -1 + h * j, -1 + h * k), bound, &hint);
-      dv[c] = std::isinf(d) ? std::numeric_limits<float>::infinity() : static_cast<float>(d);
-    }
-  }
+  bounded_nodes(R, cand.data(), cand.size(), bound, dv.data());
   BandSamples out;
   out.resolution = R;
   for (int64_t c = 0; c < nc; ++c)

@@ -134,6 +134,60 @@ TEST(AabbTree, WindingNumberCountsShellsAndMatchesExactSum) {
   EXPECT_NEAR(half_tree.winding_number(Eigen::Vector3d::Zero(), 1e30), 0.5, 0.02);
 }
 
+void expect_same_hit(const ClosestHit& got, const ClosestHit& want, const Eigen::Vector3d& p) {
+  ASSERT_EQ(got.triangle, want.triangle) << p.transpose();
+  ASSERT_EQ(got.distance, want.distance) << p.transpose();  // bit for bit
+  if (want.triangle < 0) return;
+  ASSERT_EQ(got.point, want.point) << p.transpose();
+  ASSERT_EQ(got.feature, want.feature) << p.transpose();
+  ASSERT_EQ(got.local, want.local) << p.transpose();
+}
+
+TEST(AabbTree, ClusterQueriesEqualPointQueries) {
+  // A flat patch with a zero-area triangle and a needle added (their bounds are 0).
+  TriangleMesh patch = test_shapes::planar_patch(0.5, 6, 0.1);
+  const int nv = static_cast<int>(patch.vertices.size());
+  patch.vertices.push_back({0.1, 0.2, 0.3});
+  patch.vertices.push_back({0.3, 0.2, 0.3});
+  patch.vertices.push_back({0.5, 0.2, 0.3});
+  patch.vertices.push_back({0.3, 0.2 + 1e-9, 0.3});
+  patch.faces.emplace_back(nv, nv + 1, nv + 2);
+  patch.faces.emplace_back(nv, nv + 2, nv + 3);
+  const std::vector<TriangleMesh> meshes = {test_shapes::geodesic_sphere(6, 0.6), test_shapes::bumpy_head(8),
+                                            test_shapes::box({-0.5, -0.5, -0.5}, {0.5, 0.5, 0.5}, 4), patch};
+  const double inf = std::numeric_limits<double>::infinity();
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1, 1), unit(0, 1);
+  AabbTree::ClusterWorkspace ws;
+  for (const auto& m : meshes) {
+    const AabbTree tree(m);
+    for (int trial = 0; trial < 300; ++trial) {
+      // Grid-node bricks (nodes of a 32^3 or 40^3 grid: exactly on the box's
+      // faces, edges and corners, many equidistant triangles) and random clouds.
+      std::vector<Eigen::Vector3d> pts;
+      const int R = trial % 2 ? 32 : 40;
+      const double h = 2.0 / R;
+      const int i0 = static_cast<int>(unit(rng) * (R - 4)), j0 = static_cast<int>(unit(rng) * (R - 4)),
+                k0 = static_cast<int>(unit(rng) * (R - 4));
+      if (trial % 3 != 2) {
+        for (int i = i0; i < i0 + 4; ++i)
+          for (int j = j0; j < j0 + 4; ++j)
+            for (int k = k0; k < k0 + 4; ++k)
+              if (trial % 3 == 0 || unit(rng) < 0.5) pts.emplace_back(-1 + h * i, -1 + h * j, -1 + h * k);
+      } else {
+        const Eigen::Vector3d c(u(rng), u(rng), u(rng));
+        const double size = 0.2 * unit(rng);
+        for (int n = 0; n < 30; ++n) pts.push_back(c + size * Eigen::Vector3d(u(rng), u(rng), u(rng)));
+      }
+      for (const double bound : {inf, 0.05, 0.2}) {
+        std::vector<ClosestHit> got(pts.size());
+        tree.closest_cluster(pts.data(), static_cast<int>(pts.size()), bound, got.data(), &ws);
+        for (size_t n = 0; n < pts.size(); ++n) expect_same_hit(got[n], tree.closest(pts[n], bound), pts[n]);
+      }
+    }
+  }
+}
+
 TEST(AabbTree, RejectsEmptyMeshes) {
   TriangleMesh m;
   EXPECT_THROW(AabbTree{m}, Error);

@@ -2,10 +2,13 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <limits>
 #include <random>
 #include <set>
 
 #include "rafare/core/error.h"
+#include "rafare/core/threads.h"
 #include "tests/geometry/shapes.h"
 
 namespace rafare::geometry {
@@ -135,6 +138,50 @@ TEST(SignedDistance, NarrowBandIsExactlyTheDenseBand) {
     ASSERT_EQ(b.index, want);  // same nodes, ascending
     for (size_t n = 0; n < b.index.size(); ++n) ASSERT_EQ(b.d[n], g.values[b.index[n]]);
   }
+}
+
+TEST(SignedDistance, BoundedNodesEqualsPointQueriesForAnyOrderAndThreadCount) {
+  const double inf = std::numeric_limits<double>::infinity();
+  for (const auto& m : {test_shapes::bumpy_head(8), test_shapes::box({-0.5, -0.5, -0.5}, {0.5, 0.5, 0.5}, 4),
+                        test_shapes::planar_patch(0.5, 8)}) {
+    for (const SignRule rule : {SignRule::kPseudoNormal, SignRule::kWindingNumber}) {
+      const SignedDistance sdf(m, rule);
+      const int R = 37;
+      const Grid g(R, 0.0f);  // for node coordinates
+      std::mt19937 rng(12);
+      std::uniform_int_distribution<int64_t> pick(0, static_cast<int64_t>(R) * R * R - 1);
+      std::vector<int64_t> index;  // a dense run plus random nodes, ascending and shuffled
+      for (int64_t i = 20000; i < 26000; ++i) index.push_back(i);
+      for (int n = 0; n < 6000; ++n) index.push_back(pick(rng));
+      std::sort(index.begin(), index.end());
+      index.erase(std::unique(index.begin(), index.end()), index.end());
+      std::vector<int64_t> shuffled = index;
+      std::shuffle(shuffled.begin(), shuffled.end(), rng);
+      for (const double bound : {inf, 0.1}) {
+        std::vector<float> want(index.size());
+        for (size_t n = 0; n < index.size(); ++n) {
+          const int64_t idx = index[n];
+          want[n] = static_cast<float>(sdf.bounded(g.point(idx / (R * R), (idx / R) % R, idx % R), bound));
+        }
+        for (const int threads : {1, 2}) {
+          set_thread_count(threads);
+          std::vector<float> got(index.size()), got_shuffled(index.size());
+          sdf.bounded_nodes(R, index.data(), index.size(), bound, got.data());
+          ASSERT_EQ(got, want);
+          sdf.bounded_nodes(R, shuffled.data(), shuffled.size(), bound, got_shuffled.data());
+          for (size_t n = 0; n < shuffled.size(); ++n) {
+            const size_t at = std::lower_bound(index.begin(), index.end(), shuffled[n]) - index.begin();
+            ASSERT_EQ(got_shuffled[n], want[at]);
+          }
+        }
+        set_thread_count(0);
+      }
+    }
+  }
+  const SignedDistance sdf(test_shapes::geodesic_sphere(2));
+  const int64_t bad = 8 * 8 * 8;
+  float out;
+  EXPECT_THROW(sdf.bounded_nodes(8, &bad, 1, 0.1, &out), Error);
 }
 
 TEST(SignedDistance, WindingNumberRuleAgreesOnCleanMeshes) {
