@@ -1,4 +1,5 @@
-// Signed-distance throughput on a head-sized closed mesh (~30k triangles):
+// Signed-distance throughput on a generated face (the embedded model's head,
+// 24k triangles, posed into the cube as make-dataset does):
 // query points/s for points near the surface, the narrow band at 256^3 and
 // its box-5 filter, and a dense 128^3 grid.
 // Prints `metric value unit` lines.
@@ -9,7 +10,7 @@
 #include "rafare/core/threads.h"
 #include "rafare/geometry/box_filter.h"
 #include "rafare/geometry/signed_distance.h"
-#include "tests/geometry/shapes.h"
+#include "rafare/face/morphable_model.h"
 
 using namespace rafare::geometry;
 
@@ -21,7 +22,13 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 
 int main() {
   const int threads = rafare::set_thread_count(0);
-  const TriangleMesh mesh = rafare::test_shapes::bumpy_head(39);  // 20 * 39^2 = 30420 faces
+  const rafare::face::MorphableModel model(2);
+  rafare::Random face_rng(1);
+  TriangleMesh mesh = model.instance(model.sample(face_rng));
+  Eigen::Vector3d lo, hi;
+  bounds(mesh, &lo, &hi);
+  const Eigen::Vector3d centre = 0.5 * (lo + hi);
+  for (auto& v : mesh.vertices) v = (v - centre) / 12.5;  // cm -> cube units at 125 mm per unit
   auto t0 = std::chrono::steady_clock::now();
   const SignedDistance sdf(mesh);
   const double build_s = seconds_since(t0);
