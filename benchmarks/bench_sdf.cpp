@@ -2,12 +2,17 @@
 // 24k triangles, posed into the cube as make-dataset does):
 // query points/s for points near the surface, the narrow band at 256^3 and
 // its box-5 filter, and a dense 128^3 grid.
-// Prints `metric value unit` lines.
+// Prints `metric value unit` lines. With a folder argument it also writes the
+// mesh (mesh.ply) and the query points (points.npy) there, for
+// tools/bench_sdf_open3d.py to time Open3D on the same input.
+//   bench_sdf [DIR]
 #include <chrono>
 #include <cstdio>
 #include <random>
 
+#include "rafare/core/npy.h"
 #include "rafare/core/threads.h"
+#include "rafare/geometry/mesh_io.h"
 #include "rafare/geometry/box_filter.h"
 #include "rafare/geometry/signed_distance.h"
 #include "rafare/face/morphable_model.h"
@@ -20,7 +25,7 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 }
 }  // namespace
 
-int main() {
+int main(int argc, char** argv) {
   const int threads = rafare::set_thread_count(0);
   const rafare::face::MorphableModel model(2);
   rafare::Random face_rng(1);
@@ -42,6 +47,10 @@ int main() {
   for (size_t i = 0; i < n; ++i) {
     const auto& v = mesh.vertices[pick(rng)];
     for (int k = 0; k < 3; ++k) pts[3 * i + k] = static_cast<float>(v[k]) + off(rng);
+  }
+  if (argc > 1) {
+    write_ply(std::string(argv[1]) + "/mesh.ply", mesh);
+    rafare::write_npy<float>(std::string(argv[1]) + "/points.npy", pts, {static_cast<int64_t>(n), 3});
   }
   sdf.query(pts.data(), 10000, out.data());  // warm-up
   t0 = std::chrono::steady_clock::now();

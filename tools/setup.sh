@@ -2,7 +2,10 @@
 # Installs the Debian packages rafare needs (when missing), then configures and
 # builds in build/. Safe to run again: it only installs what is missing and the
 # build is incremental (ccache makes a clean rebuild cheap).
-#   tools/setup.sh [--no-build]
+#   tools/setup.sh [--no-build] [--bench]
+# --bench also installs the references tools/bench.sh measures against
+# (Open3D; scikit-image, numpy and torch for Python are always installed:
+# tests and tools use them).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -13,6 +16,15 @@ packages=(
   libcli11-dev nlohmann-json3-dev libgtest-dev libbenchmark-dev
   python3-torch python3-numpy python3-skimage
 )
+
+no_build=0
+for arg in "$@"; do
+  case "$arg" in
+    --no-build) no_build=1 ;;
+    --bench) packages+=(python3-open3d) ;;
+    *) echo "setup: unknown option '$arg' (valid: --no-build, --bench)" >&2; exit 2 ;;
+  esac
+done
 
 missing=()
 for p in "${packages[@]}"; do
@@ -26,7 +38,7 @@ if ((${#missing[@]})); then
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
 
-[ "${1:-}" = "--no-build" ] && exit 0
+[ "$no_build" = 1 ] && exit 0
 
 # Two compile jobs at most: a torch translation unit takes ~1 GB and these
 # machines have 2 cores.
