@@ -10,6 +10,7 @@
 #include <functional>
 
 #include "rafare/core/error.h"
+#include "tests/expect_error.h"
 #include "tests/temp_dir.h"
 #include "rafare/core/rafare_schema.h"
 
@@ -37,20 +38,8 @@ Schema test_schema() {
   return s;
 }
 
-// The message of the rafare::Error `f` throws ("" and a test failure if none).
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "expected a rafare::Error";
-  return "";
-}
-
-void expect_mentions(const std::string& message, const std::vector<std::string>& parts) {
-  for (const auto& p : parts) EXPECT_NE(message.find(p), std::string::npos) << "'" << p << "' not in: " << message;
-}
+using rafare::testing::error_of;
+using rafare::testing::expect_mentions;
 
 }  // namespace
 

@@ -12,6 +12,7 @@
 
 #include "rafare/core/atomic_file.h"
 #include "rafare/core/error.h"
+#include "tests/expect_error.h"
 #include "tests/temp_dir.h"
 
 namespace fs = std::filesystem;
@@ -21,19 +22,8 @@ namespace {
 
 using rafare::testing::TempDir;
 
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "expected a rafare::Error";
-  return "";
-}
-
-void expect_mentions(const std::string& message, const std::vector<std::string>& parts) {
-  for (const auto& p : parts) EXPECT_NE(message.find(p), std::string::npos) << "'" << p << "' not in: " << message;
-}
+using rafare::testing::error_of;
+using rafare::testing::expect_mentions;
 
 bool have_numpy() {
   static const bool ok = fs::exists("/usr/bin/python3") &&
