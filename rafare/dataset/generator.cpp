@@ -87,8 +87,34 @@ cv::Mat background(Random& rng, int size) {
   return bg;
 }
 
+// Lambertian with ambient (70%) or second-order spherical harmonics (30%):
+// a soft environment with a dominant direction and some band-2 variation.
 render::Lighting lighting(Random& rng, nlohmann::json* meta) {
   render::Lighting l;
+  if (rng.chance(0.3)) {
+    l.model = render::Lighting::Model::kSphericalHarmonics;
+    const Eigen::Vector3f dir = Eigen::Vector3f(static_cast<float>(rng.uniform(-1, 1)), static_cast<float>(rng.uniform(-0.5, 1)),
+                                                static_cast<float>(rng.uniform(0.3, 1.2))).normalized();
+    const double level = rng.uniform(0.6, 1.0), directional = rng.uniform(0.2, 0.5);
+    nlohmann::json coeffs = nlohmann::json::array();
+    for (int c = 0; c < 3; ++c) {
+      const double tint = rng.uniform(0.92, 1.08);
+      // Band order of render::sh_basis: Y00, Y1-1 (y), Y10 (z), Y11 (x), then band 2.
+      float k[9];
+      k[0] = static_cast<float>(level * tint / 0.2820948);
+      k[1] = static_cast<float>(directional * tint * dir.y() / 0.4886025);
+      k[2] = static_cast<float>(directional * tint * dir.z() / 0.4886025);
+      k[3] = static_cast<float>(directional * tint * dir.x() / 0.4886025);
+      for (int b = 4; b < 9; ++b) k[b] = static_cast<float>(rng.normal(0.0, 0.06));
+      for (int b = 0; b < 9; ++b) {
+        l.sh[b][c] = k[b];
+        coeffs.push_back(k[b]);
+      }
+    }
+    (*meta)["model"] = "spherical_harmonics";
+    (*meta)["sh_rgb"] = coeffs;  // 3 channels x 9 coefficients, channel-major
+    return l;
+  }
   const double ambient = rng.uniform(0.25, 0.55);
   const Eigen::Vector3f tint(static_cast<float>(rng.uniform(0.9, 1.1)), 1.0f, static_cast<float>(rng.uniform(0.9, 1.1)));
   l.ambient = static_cast<float>(ambient) * tint;
