@@ -19,7 +19,15 @@ set(cli_libs rafare_dataset)
 if(RAFARE_WITH_TORCH)
   rafare_layer(rafare_data data rafare_dataset ${TORCH_LIBRARIES})
   target_precompile_headers(rafare_data PRIVATE ${PROJECT_SOURCE_DIR}/rafare/core/torch_pch.h)
-  list(APPEND cli_libs rafare_data)
+  # nn: network building blocks (no files); models: the method's networks;
+  # engine: trainer, checkpoints, logging (joins models, data and files).
+  rafare_layer(rafare_nn nn ${TORCH_LIBRARIES} rafare_core)
+  target_precompile_headers(rafare_nn PRIVATE ${PROJECT_SOURCE_DIR}/rafare/core/torch_pch.h)
+  rafare_layer(rafare_models models rafare_nn rafare_geometry)
+  target_precompile_headers(rafare_models PRIVATE ${PROJECT_SOURCE_DIR}/rafare/core/torch_pch.h)
+  rafare_layer(rafare_engine engine rafare_models rafare_data)
+  target_precompile_headers(rafare_engine PRIVATE ${PROJECT_SOURCE_DIR}/rafare/core/torch_pch.h)
+  list(APPEND cli_libs rafare_data rafare_engine)
 endif()
 
 file(GLOB cli_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
