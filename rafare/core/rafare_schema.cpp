@@ -41,11 +41,81 @@ void declare_data_keys(Schema& s) {
       });
 }
 
+namespace {
+
+struct StageDefaults {
+  bool enabled;
+  int64_t epochs, batch_size, points;
+  std::string optimizer, schedule;
+  double lr, warmup_lr, warmup_epochs;
+  std::vector<int64_t> lr_steps;
+  double gamma;
+  std::vector<double> betas;
+  int64_t niter, niter_decay;
+};
+
+void declare_stage_keys(Schema& s, const std::string& stage, const std::string& what, const StageDefaults& d) {
+  const std::string p = "train." + stage + ".";
+  s.add_bool(p + "enabled", d.enabled, "train the " + what + " stage")
+      .add_int(p + "epochs", d.epochs, "epochs of the " + what + " stage (used when max_iters is 0)", Range::at_least(1))
+      .add_int(p + "max_iters", 0, "iterations of the " + what + " stage; 0 = epochs x batches per epoch",
+               Range::at_least(0))
+      .add_int(p + "batch_size", d.batch_size, "images per batch", Range::at_least(1))
+      .add_int(p + "points", d.points, "query points per image; 0 = data.points_per_item", Range::at_least(0))
+      .add_string(p + "optimizer", d.optimizer, "optimizer (RMSprop as released, Adam as pix2pixHD)",
+                  {"rmsprop", "adam"})
+      .add_float(p + "lr", d.lr, "base learning rate", Range::greater_than(0))
+      .add_string(p + "schedule", d.schedule,
+                  "LR schedule: constant; warmup_step (linear warm-up from warmup_lr over warmup_epochs, then x gamma "
+                  "at each lr_steps epoch); linear_decay (pix2pixHD: constant for niter epochs, then linearly to 0 "
+                  "over niter_decay)",
+                  {"constant", "warmup_step", "linear_decay"})
+      .add_float(p + "warmup_lr", d.warmup_lr, "LR at the first iteration of the warm-up", Range::at_least(0))
+      .add_float(p + "warmup_epochs", d.warmup_epochs, "warm-up length in epochs (may be fractional); 0 = none",
+                 Range::at_least(0))
+      .add_int_list(p + "lr_steps", d.lr_steps, "epochs at which the LR is multiplied by gamma", Range::at_least(0))
+      .add_float(p + "gamma", d.gamma, "LR factor at each of lr_steps", Range::greater_than(0))
+      .add_float_list(p + "betas", d.betas, "Adam's (beta1, beta2)", Range::between(0, 0.999999), Length::exactly(2))
+      .add_int(p + "niter", d.niter, "linear_decay: epochs at the base LR", Range::at_least(0))
+      .add_int(p + "niter_decay", d.niter_decay, "linear_decay: epochs of linear decay to 0", Range::at_least(1))
+      .add_check(p + "lr_steps increasing", [p](const Config& c) {
+        const auto& steps = c.get_int_list(p + "lr_steps");
+        for (size_t i = 1; i < steps.size(); ++i)
+          if (steps[i] <= steps[i - 1])
+            throw Error("key '" + p + "lr_steps' = " + value_to_string(steps) + ": expected increasing epochs");
+      });
+}
+
+}  // namespace
+
+void declare_train_keys(Schema& s) {
+  s.add_string("train.work_dir", "", "run folder (config.yaml, checkpoints/, logs/, tb/, meshes/); "" = "
+                                     "experiments/<config file name>")
+      .add_int("train.checkpoint_period", 1000, "save a checkpoint every N iterations (and at each stage end); 0 = "
+                                                 "stage ends only", Range::at_least(0))
+      .add_int("train.keep_checkpoints", 3, "newest checkpoint files kept; 0 = all", Range::at_least(0))
+      .add_int("train.log_period", 20, "log losses (text, metrics.jsonl, TensorBoard) every N iterations",
+               Range::at_least(1))
+      .add_int("train.val_period", 1000, "validate every N iterations (and at each stage end); 0 = stage ends only",
+               Range::at_least(0));
+  // FACTS.md: RMSprop 1e-3, warm-up 1e-4 -> 1e-3 over the first epoch, x0.1 at
+  // epoch 10, 30 epochs; batch 12 (base) and 24 (fine); pix2pixHD: Adam 2e-4,
+  // betas (0.5, 0.999), constant then linear decay (its defaults: 100 + 100
+  // epochs, batch 1).
+  declare_stage_keys(s, "base", "f_base",
+                     {true, 30, 12, 5000, "rmsprop", "warmup_step", 1e-3, 1e-4, 1.0, {10}, 0.1, {0.9, 0.999}, 100, 100});
+  declare_stage_keys(s, "fine", "f_fine",
+                     {true, 30, 24, 5000, "rmsprop", "warmup_step", 1e-3, 1e-4, 1.0, {10}, 0.1, {0.9, 0.999}, 100, 100});
+  declare_stage_keys(s, "normals", "f_norm (pix2pixHD normal nets)",
+                     {true, 200, 1, 0, "adam", "linear_decay", 2e-4, 2e-4, 0.0, {}, 0.1, {0.5, 0.999}, 100, 100});
+}
+
 const Schema& rafare_schema() {
   static const Schema schema = [] {
     Schema s;
     declare_runtime_keys(s);
     declare_data_keys(s);
+    declare_train_keys(s);
     return s;
   }();
   return schema;

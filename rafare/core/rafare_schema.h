@@ -13,6 +13,12 @@ void declare_runtime_keys(Schema& schema);
 // workers, bad-sample policy and augmentation (data.augment.*).
 void declare_data_keys(Schema& schema);
 
+// train.*: work dir, checkpoint/log/validation periods, checkpoints kept, and
+// per stage (train.base.*, train.fine.*, train.normals.*): enabled, epochs or
+// max_iters, batch size, points, optimizer, LR and its schedule (paper
+// defaults: FACTS.md).
+void declare_train_keys(Schema& schema);
+
 // The composed project schema (built once, thread-safe).
 const Schema& rafare_schema();
 

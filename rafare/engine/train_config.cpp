@@ -1,0 +1,79 @@
+#include "rafare/engine/train_config.h"
+
+#include <torch/optim/adam.h>
+#include <torch/optim/rmsprop.h>
+
+#include <filesystem>
+
+#include "rafare/core/config.h"
+#include "rafare/core/error.h"
+
+namespace rafare {
+
+const std::vector<std::string>& stage_names() {
+  static const std::vector<std::string> names{"base", "fine", "normals"};
+  return names;
+}
+
+StageConfig stage_config_from(const Config& c, const std::string& stage) {
+  const std::string p = "train." + stage + ".";
+  StageConfig s;
+  s.name = stage;
+  s.enabled = c.get_bool(p + "enabled");
+  s.epochs = c.get_int(p + "epochs");
+  s.max_iters = c.get_int(p + "max_iters");
+  s.batch_size = c.get_int(p + "batch_size");
+  s.points = c.get_int(p + "points");
+  if (s.points == 0 && c.has("data.points_per_item")) s.points = c.get_int("data.points_per_item");
+  s.optimizer = c.get_string(p + "optimizer");
+  s.betas = c.get_float_list(p + "betas");
+  LrScheduleOptions& o = s.schedule;
+  o.kind = parse_lr_schedule_kind(c.get_string(p + "schedule"));
+  o.lr = c.get_float(p + "lr");
+  o.warmup_lr = c.get_float(p + "warmup_lr");
+  o.warmup_epochs = c.get_float(p + "warmup_epochs");
+  o.lr_steps = c.get_int_list(p + "lr_steps");
+  o.gamma = c.get_float(p + "gamma");
+  o.niter = c.get_int(p + "niter");
+  o.niter_decay = c.get_int(p + "niter_decay");
+  LrSchedule check(o);  // validates the combination
+  return s;
+}
+
+std::string resolve_work_dir(const Config& c) {
+  const std::string& dir = c.get_string("train.work_dir");
+  return dir.empty() ? (std::filesystem::path("experiments") / c.name()).string() : dir;
+}
+
+TrainConfig train_config_from(const Config& c) {
+  TrainConfig t;
+  t.work_dir = resolve_work_dir(c);
+  t.checkpoint_period = c.get_int("train.checkpoint_period");
+  t.keep_checkpoints = c.get_int("train.keep_checkpoints");
+  t.log_period = c.get_int("train.log_period");
+  t.val_period = c.get_int("train.val_period");
+  for (const auto& name : stage_names()) {
+    StageConfig s = stage_config_from(c, name);
+    if (s.enabled) t.stages.push_back(std::move(s));
+  }
+  if (t.stages.empty())
+    throw Error("no stage to train: train.base.enabled, train.fine.enabled and train.normals.enabled are all false");
+  t.seed = static_cast<uint64_t>(c.get_int("runtime.seed"));
+  t.device = c.get_string("runtime.device");
+  t.deterministic = c.get_bool("runtime.deterministic");
+  t.threads = c.get_int("runtime.threads");
+  return t;
+}
+
+std::unique_ptr<torch::optim::Optimizer> make_optimizer(const StageConfig& s, std::vector<at::Tensor> params) {
+  if (s.optimizer == "rmsprop")
+    return std::make_unique<torch::optim::RMSprop>(std::move(params), torch::optim::RMSpropOptions(s.schedule.lr));
+  if (s.optimizer == "adam") {
+    if (s.betas.size() != 2) throw Error("train." + s.name + ".betas: expected 2 values");
+    return std::make_unique<torch::optim::Adam>(
+        std::move(params), torch::optim::AdamOptions(s.schedule.lr).betas({s.betas[0], s.betas[1]}));
+  }
+  throw Error("train." + s.name + ".optimizer = '" + s.optimizer + "'; expected one of: rmsprop, adam");
+}
+
+}  // namespace rafare

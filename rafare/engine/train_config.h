@@ -1,0 +1,60 @@
+#pragma once
+// The seam between the config (train.*, runtime.*) and the engine: options
+// structs built from a resolved Config, so the engine never reads YAML.
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <ATen/core/Tensor.h>
+
+#include "rafare/engine/lr_schedule.h"
+
+namespace torch::optim {
+class Optimizer;
+}
+
+namespace rafare {
+
+class Config;
+
+// train.<name>.* of one stage.
+struct StageConfig {
+  std::string name;  // "base", "fine", "normals"
+  bool enabled = true;
+  int64_t epochs = 1, max_iters = 0, batch_size = 1, points = 0;
+  std::string optimizer = "rmsprop";  // "rmsprop" | "adam"
+  std::vector<double> betas{0.9, 0.999};
+  LrScheduleOptions schedule;
+
+  // max_iters if set, else epochs * iters_per_epoch.
+  int64_t iterations(int64_t iters_per_epoch) const {
+    return max_iters > 0 ? max_iters : epochs * iters_per_epoch;
+  }
+};
+
+struct TrainConfig {
+  std::string work_dir;  // resolved: train.work_dir or experiments/<config name>
+  int64_t checkpoint_period = 1000, keep_checkpoints = 3, log_period = 20, val_period = 1000;
+  std::vector<StageConfig> stages;  // base, fine, normals, enabled ones only, in that order
+  // runtime.*
+  uint64_t seed = 0;
+  std::string device = "cpu";
+  bool deterministic = false;
+  int64_t threads = 0;
+};
+
+// The stage names train.* declares, in training order.
+const std::vector<std::string>& stage_names();
+StageConfig stage_config_from(const Config& config, const std::string& stage);
+// Throws rafare::Error if no stage is enabled.
+TrainConfig train_config_from(const Config& config);
+// train.work_dir, or experiments/<config.name()> when it is "".
+std::string resolve_work_dir(const Config& config);
+
+// An RMSprop (alpha 0.99, eps 1e-8, no momentum or weight decay, PyTorch's
+// defaults as the released code uses) or Adam (betas from the config) over
+// `params` with the stage's base LR.
+std::unique_ptr<torch::optim::Optimizer> make_optimizer(const StageConfig& stage, std::vector<at::Tensor> params);
+
+}  // namespace rafare
