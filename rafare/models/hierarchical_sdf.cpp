@@ -1,0 +1,91 @@
+#include "rafare/models/hierarchical_sdf.h"
+
+#include <ATen/ops/avg_pool3d.h>
+#include <ATen/ops/mse_loss.h>
+#include <ATen/ops/replication_pad3d.h>
+#include <ATen/ops/zeros.h>
+
+#include <sstream>
+
+#include "rafare/core/error.h"
+
+namespace rafare::models {
+
+namespace {
+
+std::string shape_of(const at::Tensor& t) {
+  std::ostringstream s;
+  s << t.sizes();
+  return s.str();
+}
+
+void check_grid(const at::Tensor& g, const std::string& what) {
+  if (!g.defined() || (g.dim() != 3 && g.dim() != 4) || g.size(-1) != g.size(-2) || g.size(-2) != g.size(-3))
+    throw Error(what + ": expected a grid [R, R, R] or [B, R, R, R], got " +
+                (g.defined() ? shape_of(g) : std::string("undefined")));
+}
+
+void check_same_shape(const at::Tensor& a, const at::Tensor& b, const std::string& what) {
+  if (!a.defined() || !b.defined() || a.sizes() != b.sizes())
+    throw Error(what + ": shapes differ, " + (a.defined() ? shape_of(a) : std::string("undefined")) + " and " +
+                (b.defined() ? shape_of(b) : std::string("undefined")));
+}
+
+}  // namespace
+
+const char* to_string(FineTarget target) {
+  return target == FineTarget::kPaperHighPass ? "paper_high_pass" : "released_residual";
+}
+
+FineTarget parse_fine_target(const std::string& name, const std::string& what) {
+  if (name == "paper_high_pass") return FineTarget::kPaperHighPass;
+  if (name == "released_residual") return FineTarget::kReleasedResidual;
+  throw Error(what + ": unknown fine target '" + name + "', expected one of: paper_high_pass, released_residual");
+}
+
+at::Tensor box_filter3d(const at::Tensor& grid, int64_t k) {
+  check_grid(grid, "box_filter3d grid");
+  if (k < 1 || k % 2 == 0) throw Error("box_filter3d: k must be odd and >= 1, got " + std::to_string(k));
+  if (k == 1) return grid.clone();
+  const int64_t p = k / 2;
+  // [N, C=1, D, H, W]; replicate padding = clamp-to-edge neighbours, so every
+  // window has k^3 real (repeated) values and the mean weights sum to one.
+  at::Tensor x = grid.dim() == 3 ? grid.unsqueeze(0).unsqueeze(0) : grid.unsqueeze(1);
+  x = at::replication_pad3d(x, {p, p, p, p, p, p});
+  x = at::avg_pool3d(x, {k, k, k}, {1, 1, 1});
+  return grid.dim() == 3 ? x.squeeze(0).squeeze(0) : x.squeeze(1);
+}
+
+at::Tensor compose(const at::Tensor& base_grid, const at::Tensor& fine_grid, const HierarchicalSdfOptions& o) {
+  check_grid(base_grid, "compose base_grid");
+  check_same_shape(base_grid, fine_grid, "compose base_grid vs fine_grid");
+  return box_filter3d(base_grid, o.box_size()) + fine_grid * o.fine_scale();
+}
+
+at::Tensor fine_target(const at::Tensor& d, const at::Tensor& d_box, const at::Tensor& base_pred,
+                       const HierarchicalSdfOptions& o) {
+  if (o.fine_target() == FineTarget::kPaperHighPass) {
+    check_same_shape(d, d_box, "fine_target d vs d_box");
+    return d - d_box;
+  }
+  check_same_shape(d, base_pred, "fine_target d vs base_pred");
+  return d - base_pred.detach();
+}
+
+at::Tensor stacked_mse(const std::vector<at::Tensor>& predictions, const at::Tensor& target) {
+  if (predictions.empty()) throw Error("stacked_mse: no predictions");
+  at::Tensor total;
+  for (size_t i = 0; i < predictions.size(); ++i) {
+    check_same_shape(predictions[i], target, "stacked_mse prediction " + std::to_string(i) + " vs target");
+    at::Tensor l = at::mse_loss(predictions[i], target);
+    total = total.defined() ? total + l : l;
+  }
+  return total / static_cast<double>(predictions.size());
+}
+
+at::Tensor occupancy_labels(const at::Tensor& d) {
+  if (!d.defined()) throw Error("occupancy_labels: undefined d");
+  return (d < 0).to(d.scalar_type());
+}
+
+}  // namespace rafare::models

@@ -1,0 +1,79 @@
+#include "rafare/models/sdf_nets.h"
+
+#include <sstream>
+
+#include "rafare/core/error.h"
+
+namespace rafare::models {
+
+namespace {
+
+std::string shape_of(const at::Tensor& t) {
+  std::ostringstream s;
+  s << t.sizes();
+  return s.str();
+}
+
+void check_head_width(const nn::SdfMlpOptions& head, int64_t feature_channels, const std::string& what) {
+  if (head.filter_channels().empty() || head.filter_channels().front() != feature_channels + 1)
+    throw Error(what + ": head.filter_channels[0] must be the feature channels + 1 (depth) = " +
+                std::to_string(feature_channels + 1) + ", got " +
+                (head.filter_channels().empty() ? std::string("none") : std::to_string(head.filter_channels().front())));
+  if (head.filter_channels().back() != 1)
+    throw Error(what + ": head.filter_channels must end in 1 output, got " +
+                std::to_string(head.filter_channels().back()));
+}
+
+}  // namespace
+
+PixelAlignedNetImpl::PixelAlignedNetImpl(const nn::SdfMlpOptions& head, const nn::PixelQueryOptions& query)
+    : head_(head), query_options_(query) {}
+
+void PixelAlignedNetImpl::filter(const at::Tensor& images) { features_ = encode(images); }
+
+std::vector<at::Tensor> PixelAlignedNetImpl::query(const at::Tensor& points, const at::Tensor& calib) {
+  if (features_.empty()) throw Error("query: no feature maps; call filter(images) first");
+  if (points.defined() && points.dim() == 3 && points.size(0) != features_.front().size(0))
+    throw Error("query points: batch " + std::to_string(points.size(0)) + " but the filtered images have batch " +
+                std::to_string(features_.front().size(0)) + " (points " + shape_of(points) + ")");
+  const at::Tensor uvz = nn::project_points(points, calib);
+  std::vector<at::Tensor> out;
+  const size_t first = is_training() ? 0 : features_.size() - 1;
+  for (size_t i = first; i < features_.size(); ++i)
+    out.push_back(nn::query_head(*head_, features_[i], uvz, query_options_.depth_scale()));
+  return out;
+}
+
+std::vector<at::Tensor> PixelAlignedNetImpl::forward(const at::Tensor& images, const at::Tensor& points,
+                                                     const at::Tensor& calib) {
+  filter(images);
+  return query(points, calib);
+}
+
+BaseSdfNetImpl::BaseSdfNetImpl(const BaseSdfNetOptions& o) : PixelAlignedNetImpl(o.head(), o.query()), options(o) {
+  check_head_width(o.head(), o.backbone().hourglass_dim(), "BaseSdfNet");
+  // Registration order backbone, head: the released PIFUNet's.
+  backbone = register_module("backbone", nn::HGFilter(o.backbone()));
+  register_module("head", mlp());
+}
+
+std::vector<at::Tensor> BaseSdfNetImpl::encode(const at::Tensor& images) { return backbone->forward(images); }
+
+FineSdfNetImpl::FineSdfNetImpl(const FineSdfNetOptions& o) : PixelAlignedNetImpl(o.head(), o.query()), options(o) {
+  check_head_width(o.head(), o.backbone().features(), "FineSdfNet");
+  backbone = register_module("backbone", nn::EqualConv(o.backbone()));
+  register_module("head", mlp());
+}
+
+std::vector<at::Tensor> FineSdfNetImpl::encode(const at::Tensor& images) { return {backbone->forward(images)}; }
+
+OccupancyNetImpl::OccupancyNetImpl(const OccupancyNetOptions& o)
+    : PixelAlignedNetImpl(o.head(), o.query()), options(o) {
+  check_head_width(o.head(), o.backbone().hourglass_dim(), "OccupancyNet");
+  backbone = register_module("backbone", nn::HGFilter(o.backbone()));
+  register_module("head", mlp());
+}
+
+std::vector<at::Tensor> OccupancyNetImpl::encode(const at::Tensor& images) { return backbone->forward(images); }
+
+}  // namespace rafare::models

@@ -1,0 +1,93 @@
+#pragma once
+// The implicit-function head and the pixel-aligned query of PIFu-style nets
+// (FACTS.md 1, f_base "MLP head", "Pixel-aligned feature").
+//
+// SdfMlp: 1x1-conv layers filter_channels[0] -> ... -> filter_channels.back(),
+// the raw input re-concatenated (after the running features: cat([y, x])) in
+// front of the layers listed in res_layers, leaky ReLU after every layer but
+// the last, no norm. The released RAFaRe head (PIFuhd_Surface_Head with
+// norm=None: 257 -> 1024 -> 512 -> 256 -> 128 -> 1, res_layers 2, 3, 4, no
+// final op) is the default; PIFu's SurfaceClassifier (re-concatenation before
+// every layer after the first, sigmoid) is pifu_occupancy().
+//
+// Parameters are Conv1d modules (weight [out, in, 1], bias [out]) so released
+// state dicts load without reshaping, but forward runs as matrix products over
+// rows [M, C] (addmm), which is the same arithmetic without Conv1d's overhead.
+#include <cstdint>
+#include <vector>
+
+#include <torch/arg.h>
+#include <torch/nn/module.h>
+#include <torch/nn/modules/container/modulelist.h>
+#include <torch/nn/modules/conv.h>
+#include <torch/nn/pimpl.h>
+
+namespace rafare::nn {
+
+enum class MlpLastOp { kNone, kSigmoid };
+// Layer names: kFilters -> filters.<i> (RAFaRe's PIFuhd_Surface_Head, a
+// ModuleList), kConv -> conv<i> (PIFu's SurfaceClassifier and RAFaRe's
+// SurfaceHead).
+enum class MlpNames { kFilters, kConv };
+
+struct SdfMlpOptions {
+  TORCH_ARG(std::vector<int64_t>, filter_channels) = std::vector<int64_t>{257, 1024, 512, 256, 128, 1};
+  // 0-based layer indices whose input is cat([y, raw input]); 0 not allowed.
+  TORCH_ARG(std::vector<int64_t>, res_layers) = std::vector<int64_t>{2, 3, 4};
+  TORCH_ARG(double, negative_slope) = 0.01;
+  TORCH_ARG(MlpLastOp, last_op) = MlpLastOp::kNone;
+  TORCH_ARG(MlpNames, names) = MlpNames::kFilters;
+
+
+ public:  // (TORCH_ARG leaves the access private.)
+  // PIFu's occupancy head: res_layers 1..L-1, sigmoid, conv<i> names.
+  static SdfMlpOptions pifu_occupancy(std::vector<int64_t> filter_channels = {257, 1024, 512, 256, 128, 1});
+};
+
+class SdfMlpImpl : public torch::nn::Module {
+ public:
+  explicit SdfMlpImpl(const SdfMlpOptions& options = {});
+  // rows [M, filter_channels[0]] -> [M, filter_channels.back()], rows' dtype/device.
+  at::Tensor forward(const at::Tensor& rows);
+  int64_t in_channels() const { return options.filter_channels().front(); }
+  int64_t out_channels() const { return options.filter_channels().back(); }
+
+  SdfMlpOptions options;
+  // The layers in order (also registered, under filters.<i> or conv<i>).
+  std::vector<torch::nn::Conv1d> layers;
+
+ private:
+  std::vector<bool> concat_;
+};
+TORCH_MODULE(SdfMlp);
+
+// The depth channel of the query (the released DepthNormalizer):
+// z * (input_size / 2) / z_size, integer halving as there; 512, 200 -> 1.28 z.
+struct PixelQueryOptions {
+  TORCH_ARG(int64_t, input_size) = 512;
+  TORCH_ARG(double, z_size) = 200.0;
+
+ public:  // (TORCH_ARG leaves the access private.)
+  double depth_scale() const { return static_cast<double>(input_size_ / 2) / z_size_; }
+};
+
+// points [B, N, 3] cube frame, calib [B, 4, 4] -> [B, N, 3] (u, v, z) with
+// (u, v, z) = calib[:3, :3] p + calib[:3, 3]: the orthographic camera, the
+// bottom row is not used (no perspective divide). For the plain camera
+// calib = diag(1, -1, 1, 1): u = x, v = -y.
+at::Tensor project_points(const at::Tensor& points, const at::Tensor& calib);
+
+// uvz [B, N, >=2] -> [B, N] bool: u and v in [-1, 1] (inclusive, as released).
+at::Tensor inside_image(const at::Tensor& uvz);
+
+// Bilinear grid_sample of features [B, C, H, W] at (u, v) = uvz[..., :2]
+// (align_corners=True: u = -1 is column 0's centre, u = 1 column W-1's; zeros
+// outside), then the depth channel uvz[..., 2] * depth_scale appended:
+// rows [B*N, C+1], batch-major (row b*N + n).
+at::Tensor pixel_aligned_rows(const at::Tensor& features, const at::Tensor& uvz, double depth_scale);
+
+// The whole query: head(pixel_aligned_rows(...)) reshaped to [B, N], times the
+// inside_image mask (outside points predict exactly 0). head's out_channels must be 1.
+at::Tensor query_head(SdfMlpImpl& head, const at::Tensor& features, const at::Tensor& uvz, double depth_scale);
+
+}  // namespace rafare::nn
