@@ -32,7 +32,7 @@ endif()
 
 file(GLOB cli_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
 # Commands that need torch (listed here) are left out of a build without it.
-set(cli_torch_srcs cmd_check_dataset.cpp)
+set(cli_torch_srcs cmd_check_dataset.cpp cmd_export.cpp cmd_import.cpp)
 if(NOT RAFARE_WITH_TORCH)
   foreach(f ${cli_torch_srcs})
     list(FILTER cli_srcs EXCLUDE REGEX "/${f}$")

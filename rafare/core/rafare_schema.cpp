@@ -110,12 +110,63 @@ void declare_train_keys(Schema& s) {
                      {true, 200, 1, 0, "adam", "linear_decay", 2e-4, 2e-4, 0.0, {}, 0.1, {0.5, 0.999}, 100, 100});
 }
 
+void declare_model_keys(Schema& s) {
+  // FACTS.md 1: f_base 4 stacks of depth-2 hourglasses, 64/128/256 channels,
+  // GroupNorm(32), MLP 257-1024-512-256-128-1; f_fine the same head on a
+  // shallow encoder; f_norm pix2pixHD LocalEnhancers (ngf 32, 4 global
+  // downsamplings, 9 global and 3 local blocks).
+  const std::vector<int64_t> mlp{1024, 512, 256, 128};
+  s.add_string("model.type", "sdf", "sdf: the hierarchical SDF of the paper; occupancy: PIFu's occupancy baseline",
+               {"sdf", "occupancy"})
+      .add_string("model.fine_target", "paper",
+                  "paper: f_fine learns d - box5(d), composed box5(base) + fine; released: it learns gt - base "
+                  "prediction, composed box5(base) + 0.001 fine",
+                  {"paper", "released"})
+      .add_int("model.box_size", 5, "k of the k^3 mean filter of eq. 2", Range::at_least(1))
+      .add_int("model.base.num_stacks", 4, "hourglass stacks of f_base", Range::between(1, 8))
+      .add_int("model.base.hg_depth", 2, "recursion depth of each hourglass", Range::between(1, 6))
+      .add_int("model.base.stem_channels", 64, "channels of the stem conv7x7", Range::at_least(1))
+      .add_int("model.base.mid_channels", 128, "channels of the stem's ConvBlocks", Range::at_least(1))
+      .add_int("model.base.features", 256, "feature channels of every stack", Range::at_least(1))
+      .add_int("model.base.norm_groups", 32, "GroupNorm groups (divides every channel count)", Range::at_least(1))
+      .add_int_list("model.base.mlp", mlp, "hidden widths of the MLP head (input features+1, output 1)",
+                    Range::at_least(1), Length::at_least(1))
+      .add_int("model.fine.stem_channels", 64, "channels of f_fine's conv7x7", Range::at_least(1))
+      .add_int("model.fine.mid_channels", 128, "channels of f_fine's middle blocks", Range::at_least(1))
+      .add_int("model.fine.features", 256, "feature channels of f_fine", Range::at_least(1))
+      .add_int("model.fine.norm_groups", 32, "GroupNorm groups of f_fine", Range::at_least(1))
+      .add_int_list("model.fine.mlp", mlp, "hidden widths of f_fine's MLP head", Range::at_least(1),
+                    Length::at_least(1))
+      .add_int("model.normals.resolution", 512,
+               "image size the normal nets see (inputs and targets are area-downsampled to it); 512 = the paper",
+               Range::at_least(16))
+      .add_int("model.normals.ngf", 32, "generator width of the pix2pixHD normal nets", Range::at_least(1))
+      .add_int("model.normals.n_downsample_global", 4, "downsamplings of the global generator", Range::between(1, 8))
+      .add_int("model.normals.n_blocks_global", 9, "residual blocks of the global generator", Range::at_least(0))
+      .add_int("model.normals.n_blocks_local", 3, "residual blocks of the local enhancer", Range::at_least(0))
+      .add_int("model.normals.ndf", 64, "discriminator width", Range::at_least(1))
+      .add_int("model.normals.num_d", 2, "discriminator scales", Range::between(1, 4))
+      .add_int("model.normals.n_layers_d", 3, "layers per discriminator", Range::between(1, 6))
+      .add_float("model.normals.lambda_feat", 10.0, "weight of the feature-matching loss", Range::at_least(0))
+      .add_float("model.normals.lambda_l1", 10.0, "weight of the L1 loss to the ground-truth normal map",
+                 Range::at_least(0))
+      .add_float("model.normals.lambda_vgg", 0.0,
+                 "weight of the VGG19 perceptual loss (0 = off; needs model.normals.vgg_weights)", Range::at_least(0))
+      .add_string("model.normals.vgg_weights", "",
+                  "torchvision VGG19 state dict file (.pth) for the perceptual loss; nothing is downloaded")
+      .add_string("model.carving.kernel", "sobel", "7x7 kernel of the normal carving: sobel (paper) or sign_ramp "
+                  "(released code)", {"sobel", "sign_ramp"})
+      .add_float("model.carving.scale", 0.0005, "displacement per unit of the carving kernel's response",
+                 Range::at_least(0));
+}
+
 const Schema& rafare_schema() {
   static const Schema schema = [] {
     Schema s;
     declare_runtime_keys(s);
     declare_data_keys(s);
     declare_train_keys(s);
+    declare_model_keys(s);
     return s;
   }();
   return schema;

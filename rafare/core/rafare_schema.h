@@ -19,6 +19,9 @@ void declare_data_keys(Schema& schema);
 // defaults: FACTS.md).
 void declare_train_keys(Schema& schema);
 
+// model.*: the networks' sizes and the method's variants.
+void declare_model_keys(Schema& schema);
+
 // The composed project schema (built once, thread-safe).
 const Schema& rafare_schema();
 

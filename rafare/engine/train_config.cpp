@@ -42,7 +42,16 @@ StageConfig stage_config_from(const Config& c, const std::string& stage) {
 
 std::string resolve_work_dir(const Config& c) {
   const std::string& dir = c.get_string("train.work_dir");
-  return dir.empty() ? (std::filesystem::path("experiments") / c.name()).string() : dir;
+  if (!dir.empty()) return dir;
+  // configs/ablations/base.yaml -> experiments/ablations/base, so configs of the
+  // same name in different folders never share a run folder.
+  const std::string src = std::filesystem::path(c.source_path()).lexically_normal().generic_string();
+  const auto at = src.rfind("configs/");
+  if (at != std::string::npos && (at == 0 || src[at - 1] == '/')) {
+    std::filesystem::path rel = src.substr(at + 8);
+    return (std::filesystem::path("experiments") / rel.replace_extension()).string();
+  }
+  return (std::filesystem::path("experiments") / c.name()).string();
 }
 
 TrainConfig train_config_from(const Config& c) {

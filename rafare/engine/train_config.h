@@ -49,7 +49,9 @@ const std::vector<std::string>& stage_names();
 StageConfig stage_config_from(const Config& config, const std::string& stage);
 // Throws rafare::Error if no stage is enabled.
 TrainConfig train_config_from(const Config& config);
-// train.work_dir, or experiments/<config.name()> when it is "".
+// train.work_dir, or, when it is "", experiments/<the config's path below a
+// configs/ folder, without .yaml> (configs/ablations/base.yaml ->
+// experiments/ablations/base), else experiments/<config.name()>.
 std::string resolve_work_dir(const Config& config);
 
 // An RMSprop (alpha 0.99, eps 1e-8, no momentum or weight decay, PyTorch's

@@ -1,0 +1,391 @@
+#include "rafare/engine/rafare_trainer.h"
+
+#include <torch/autograd.h>
+#include <torch/cuda.h>
+#include <torch/optim/optimizer.h>
+
+#include <filesystem>
+
+#include "rafare/core/config.h"
+#include "rafare/core/error.h"
+#include "rafare/data/pair_dataset_config.h"
+#include "rafare/engine/hooks.h"
+#include "rafare/geometry/grid.h"
+#include "rafare/geometry/marching_cubes.h"
+#include "rafare/geometry/mesh_io.h"
+#include "rafare/nn/gan_losses.h"
+#include "rafare/nn/init_weights.h"
+
+namespace fs = std::filesystem;
+
+namespace rafare {
+
+struct RafareTrainer::StageData {
+  StageConfig config;
+  std::unique_ptr<PairDataset> dataset;
+  std::unique_ptr<PairDataLoader> loader;
+  int64_t loader_epoch = -1;  // the epoch the loader is in, -1 = not started
+  int64_t loader_pos = 0;     // batches taken from it in that epoch
+};
+
+namespace {
+
+std::vector<at::Tensor> parameters_of(std::initializer_list<torch::nn::Module*> modules) {
+  std::vector<at::Tensor> p;
+  for (auto* m : modules)
+    for (auto& t : m->parameters()) p.push_back(t);
+  return p;
+}
+
+PairBatch to_device(PairBatch b, const torch::Device& d) {
+  if (d.is_cpu()) return b;
+  for (at::Tensor* t : {&b.input, &b.image, &b.mask, &b.parsing, &b.points, &b.sdf, &b.sdf_box, &b.normal_front,
+                        &b.normal_back, &b.calib})
+    *t = t->to(d);
+  return b;
+}
+
+torch::Device parse_device(const std::string& s) {
+  try {
+    return torch::Device(s);
+  } catch (const std::exception& e) {
+    throw Error("runtime.device = '" + s + "': " + e.what());
+  }
+}
+
+}  // namespace
+
+RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
+    : TrainerBase([&] {
+        TrainerOptions o;
+        o.work_dir = resolve_work_dir(config);
+        o.seed = static_cast<uint64_t>(config.get_int("runtime.seed"));
+        o.config_yaml = config.to_yaml();
+        o.keep_checkpoints = config.get_int("train.keep_checkpoints");
+        o.deterministic = config.get_bool("runtime.deterministic");
+        return o;
+      }()),
+      model_(model_config_from(config)),
+      train_(train_config_from(config)),
+      extras_(extras),
+      device_(parse_device(config.get_string("runtime.device"))),
+      work_dir_(resolve_work_dir(config)) {
+  if (device_.is_cuda() && !torch::cuda::is_available())
+    throw Error("runtime.device = '" + config.get_string("runtime.device") +
+                "' but this LibTorch has no CUDA device (valid here: cpu)");
+  const uint64_t seed = options().seed;
+  auto enabled = [&](const std::string& name) {
+    for (auto& s : train_.stages)
+      if (s.name == name) return true;
+    return false;
+  };
+  if (enabled("base") || enabled("fine")) {
+    if (model_.type == "occupancy") {
+      occupancy_ = models::OccupancyNet(model_.occupancy);
+      nn::init_weights(*occupancy_, seed);
+      occupancy_->to(device_);
+    } else {
+      base_ = models::BaseSdfNet(model_.base);
+      nn::init_weights(*base_, seed);
+      base_->to(device_);
+    }
+  }
+  if (enabled("fine")) {
+    if (model_.type == "occupancy") throw Error("train.fine.enabled: the fine stage needs model.type = sdf");
+    fine_ = models::FineSdfNet(model_.fine);
+    nn::init_weights(*fine_, seed + 1);
+    fine_->to(device_);
+  }
+  if (enabled("normals")) {
+    normal_front_ = nn::LocalEnhancer(nn::LocalEnhancerOptions(model_.normal_net).seed(seed + 2));
+    normal_back_ = nn::LocalEnhancer(nn::LocalEnhancerOptions(model_.normal_net).seed(seed + 3));
+    disc_front_ = nn::MultiscaleDiscriminator(nn::MultiscaleDiscriminatorOptions(model_.discriminator).seed(seed + 4));
+    disc_back_ = nn::MultiscaleDiscriminator(nn::MultiscaleDiscriminatorOptions(model_.discriminator).seed(seed + 5));
+    for (torch::nn::Module* m : {static_cast<torch::nn::Module*>(normal_front_.get()),
+                                 static_cast<torch::nn::Module*>(normal_back_.get()),
+                                 static_cast<torch::nn::Module*>(disc_front_.get()),
+                                 static_cast<torch::nn::Module*>(disc_back_.get())})
+      m->to(device_);
+  }
+
+  const auto workers = static_cast<size_t>(config.get_int("data.num_workers"));
+  for (const StageConfig& sc : train_.stages) {
+    auto d = std::make_unique<StageData>();
+    d->config = sc;
+    PairDatasetOptions o = pair_dataset_options_from_config(config, config.get_string("data.train_split"));
+    if (sc.points > 0) o.points_per_item(sc.points);
+    d->dataset = std::make_unique<PairDataset>(o);
+    d->loader = std::make_unique<PairDataLoader>(make_data_loader(*d->dataset, static_cast<size_t>(sc.batch_size),
+                                                                  workers, true, seed + 17, true));
+    const auto ipe = static_cast<int64_t>(std::max<size_t>(1, d->loader->batches_per_epoch()));
+    Stage stage;
+    stage.name = sc.name;
+    stage.iters_per_epoch = ipe;
+    stage.max_iters = sc.iterations(ipe);
+    if (sc.name == "base") {
+      stage.optimizers.push_back({"net", make_optimizer(sc, parameters_of({base_net()})), LrSchedule(sc.schedule)});
+    } else if (sc.name == "fine") {
+      stage.optimizers.push_back({"net", make_optimizer(sc, parameters_of({fine_.get()})), LrSchedule(sc.schedule)});
+    } else {
+      stage.optimizers.push_back(
+          {"G", make_optimizer(sc, parameters_of({normal_front_.get(), normal_back_.get()})), LrSchedule(sc.schedule)});
+      stage.optimizers.push_back(
+          {"D", make_optimizer(sc, parameters_of({disc_front_.get(), disc_back_.get()})), LrSchedule(sc.schedule)});
+    }
+    add_stage(std::move(stage));
+    data_[sc.name] = std::move(d);
+  }
+  PairDatasetOptions vo = pair_dataset_options_from_config(config, config.get_string("data.val_split"));
+  val_set_ = std::make_unique<PairDataset>(vo);
+
+  if (extras_.hooks) {
+    register_hook(std::make_shared<LRHook>());
+    register_hook(std::make_shared<LoggingHook>(train_.log_period));
+    register_hook(std::make_shared<TensorBoardHook>(train_.log_period));
+    if (extras_.progress) register_hook(std::make_shared<ProgressBarHook>(train_.log_period));
+    register_hook(std::make_shared<CheckpointHook>(train_.checkpoint_period));
+    register_hook(std::make_shared<ValidationHook>(train_.val_period));
+  }
+}
+
+RafareTrainer::~RafareTrainer() = default;
+
+models::PixelAlignedNetImpl* RafareTrainer::base_net() {
+  if (occupancy_) return occupancy_.get();
+  return base_ ? base_.get() : nullptr;
+}
+
+std::map<std::string, torch::nn::Module*> RafareTrainer::checkpoint_modules() {
+  std::map<std::string, torch::nn::Module*> m;
+  if (base_net()) m["base"] = base_net();
+  if (fine_) m["fine"] = fine_.get();
+  if (normal_front_) {
+    m["normal_front"] = normal_front_.get();
+    m["normal_back"] = normal_back_.get();
+    m["disc_front"] = disc_front_.get();
+    m["disc_back"] = disc_back_.get();
+  }
+  return m;
+}
+
+void RafareTrainer::begin_stage() {
+  // A later stage starts from the earlier stages' weights (they live in the
+  // same modules) and freezes them: f_fine's released target reads f_base.
+  const std::string& name = stage().name;
+  if (base_net()) {
+    const bool train_base = name == "base";
+    base_net()->train(train_base);
+    for (auto& p : base_net()->parameters()) p.set_requires_grad(train_base);
+  }
+}
+
+PairBatch RafareTrainer::next_batch(StageData& d) {
+  // The batch of (epoch(), batch_in_epoch()) whatever happened before: after a
+  // resume the loader restarts that epoch (same seeded order) and skips ahead.
+  const int64_t e = epoch(), b = batch_in_epoch();
+  if (d.loader_epoch != e || d.loader_pos > b) {
+    d.loader->start_epoch(e);
+    d.loader_epoch = e;
+    d.loader_pos = 0;
+  }
+  while (d.loader_pos < b) {
+    if (!d.loader->next()) throw Error("internal: loader ran out while skipping to batch " + std::to_string(b));
+    ++d.loader_pos;
+  }
+  auto batch = d.loader->next();
+  if (!batch) throw Error("internal: loader of stage '" + d.config.name + "' ran out at batch " + std::to_string(b));
+  ++d.loader_pos;
+  return to_device(std::move(*batch), device_);
+}
+
+std::map<std::string, double> RafareTrainer::run_step() {
+  StageData& d = *data_.at(stage().name);
+  const PairBatch b = next_batch(d);
+  if (d.config.name == "base") return step_base(b);
+  if (d.config.name == "fine") return step_fine(b);
+  return step_normals(b);
+}
+
+std::map<std::string, double> RafareTrainer::step_base(const PairBatch& b) {
+  auto* net = base_net();
+  auto& opt = *stage().optimizers[0].optimizer;
+  net->filter(b.input);
+  const auto preds = net->query(b.points, b.calib);
+  const at::Tensor loss =
+      model_.type == "occupancy" ? models::occupancy_loss(preds, b.sdf) : models::sdf_loss(preds, b.sdf);
+  opt.zero_grad();
+  loss.backward();
+  opt.step();
+  return {{"loss", loss.item<double>()}};
+}
+
+std::map<std::string, double> RafareTrainer::step_fine(const PairBatch& b) {
+  at::Tensor base_pred;
+  if (model_.hierarchy.fine_target() == models::FineTarget::kReleasedResidual) {
+    torch::NoGradGuard no_grad;
+    base_net()->filter(b.input);
+    base_pred = base_net()->query(b.points, b.calib).back();
+  }
+  const at::Tensor target = models::fine_target(b.sdf, b.sdf_box, base_pred, model_.hierarchy);
+  auto& opt = *stage().optimizers[0].optimizer;
+  fine_->train();
+  fine_->filter(b.input);
+  const at::Tensor loss = models::stacked_mse(fine_->query(b.points, b.calib), target);
+  opt.zero_grad();
+  loss.backward();
+  opt.step();
+  return {{"loss", loss.item<double>()}};
+}
+
+// The normal nets' view of a batch: image, normal maps and face mask at
+// model.normals.resolution (area averages; the mask kept where mostly face).
+PairBatch normal_view(const PairBatch& in, int64_t r) {
+  if (in.image.size(-1) == r && in.image.size(-2) == r) return in;
+  PairBatch b = in;
+  const std::vector<int64_t> size{r, r};
+  b.image = at::adaptive_avg_pool2d(in.image, size);
+  b.normal_front = at::adaptive_avg_pool2d(in.normal_front, size);
+  b.normal_back = at::adaptive_avg_pool2d(in.normal_back, size);
+  b.mask = (at::adaptive_avg_pool2d(in.mask, size) > 0.5).to(in.mask.scalar_type());
+  return b;
+}
+
+std::map<std::string, double> RafareTrainer::step_normals(const PairBatch& batch) {
+  const PairBatch b = normal_view(batch, model_.normal_resolution);
+  auto& opt_g = *stage().optimizers[0].optimizer;
+  auto& opt_d = *stage().optimizers[1].optimizer;
+  const int64_t n_layers = model_.discriminator.n_layers();
+  at::Tensor loss_g = at::zeros({}, b.image.options()), loss_d = at::zeros({}, b.image.options());
+  double gan = 0, fm = 0, l1 = 0, dl = 0;
+  struct Side {
+    nn::LocalEnhancer& g;
+    nn::MultiscaleDiscriminator& d;
+    const at::Tensor& real;
+  };
+  for (Side s : {Side{normal_front_, disc_front_, b.normal_front}, Side{normal_back_, disc_back_, b.normal_back}}) {
+    s.g->train();
+    s.d->train();
+    const at::Tensor fake = s.g->forward(b.image);
+    const auto pred_fake_d = s.d->forward(at::cat({b.image, fake.detach()}, 1));
+    const auto pred_real = s.d->forward(at::cat({b.image, s.real}, 1));
+    const at::Tensor d_loss = 0.5 * (nn::lsgan_loss(pred_fake_d, false) + nn::lsgan_loss(pred_real, true));
+    const auto pred_fake = s.d->forward(at::cat({b.image, fake}, 1));
+    const at::Tensor g_gan = nn::lsgan_loss(pred_fake, true);
+    nn::ScaleFeatures real_detached = pred_real;
+    for (auto& scale : real_detached)
+      for (auto& f : scale) f = f.detach();
+    const at::Tensor g_fm = nn::feature_matching_loss(pred_fake, real_detached, n_layers, model_.lambda_feat);
+    const at::Tensor g_l1 = model_.lambda_l1 * nn::l1_normal_loss(fake, s.real, b.mask);
+    loss_g = loss_g + g_gan + g_fm + g_l1;
+    loss_d = loss_d + d_loss;
+    gan += g_gan.item<double>(), fm += g_fm.item<double>(), l1 += g_l1.item<double>(), dl += d_loss.item<double>();
+  }
+  opt_g.zero_grad();
+  loss_g.backward();
+  opt_g.step();
+  opt_d.zero_grad();
+  loss_d.backward();
+  opt_d.step();
+  return {{"loss", loss_g.item<double>()}, {"g_gan", gan}, {"g_feat", fm}, {"g_l1", l1}, {"d", dl}};
+}
+
+std::map<std::string, double> RafareTrainer::validate() {
+  const std::string name = stage().name;
+  const StageConfig& sc = data_.at(name)->config;
+  auto loader = make_data_loader(*val_set_, static_cast<size_t>(std::max<int64_t>(1, sc.batch_size)), 0, false,
+                                 options().seed, false);
+  loader.start_epoch(0);
+  double sum = 0, sum2 = 0;
+  int64_t n = 0;
+  while (auto batch = loader.next()) {
+    const PairBatch full = to_device(std::move(*batch), device_);
+    const PairBatch& b = full;
+    if (name == "base") {
+      base_net()->eval();
+      base_net()->filter(b.input);
+      const at::Tensor p = base_net()->query(b.points, b.calib).back();
+      if (model_.type == "occupancy") {
+        sum += ((p > 0.5) == (b.sdf < 0)).to(at::kFloat).mean().item<double>() * b.size();
+      } else {
+        sum += (p - b.sdf).abs().mean().item<double>() * b.size();
+      }
+      base_net()->train();
+    } else if (name == "fine") {
+      at::Tensor base_pred;
+      if (model_.hierarchy.fine_target() == models::FineTarget::kReleasedResidual) {
+        base_net()->filter(b.input);
+        base_pred = base_net()->query(b.points, b.calib).back();
+      }
+      const at::Tensor target = models::fine_target(b.sdf, b.sdf_box, base_pred, model_.hierarchy);
+      fine_->eval();
+      fine_->filter(b.input);
+      sum += (fine_->query(b.points, b.calib).back() - target).abs().mean().item<double>() * b.size();
+      fine_->train();
+    } else {
+      const PairBatch b = normal_view(full, model_.normal_resolution);
+      for (auto* pair : {&normal_front_, &normal_back_}) (*pair)->eval();
+      const at::Tensor nf = normal_front_->forward(b.image), nb = normal_back_->forward(b.image);
+      const at::Tensor m = b.mask.expand_as(nf);
+      const double denom = std::max(1.0, m.sum().item<double>());
+      sum += (((nf - b.normal_front).abs() * m).sum().item<double>() + ((nb - b.normal_back).abs() * m).sum().item<double>()) /
+             (2 * denom) * b.size();
+      // Mean angle between predicted and true front normals on the face.
+      auto unit = [](const at::Tensor& v) { return v / v.norm(2, {1}, true).clamp_min(1e-8); };
+      const at::Tensor cosang = (unit(nf) * unit(b.normal_front)).sum(1, true).clamp(-1, 1);
+      sum2 += (at::acos(cosang) * b.mask).sum().item<double>() / std::max(1.0, b.mask.sum().item<double>()) *
+              (180.0 / M_PI) * b.size();
+      for (auto* pair : {&normal_front_, &normal_back_}) (*pair)->train();
+    }
+    n += b.size();
+  }
+  if (name != "normals") write_val_meshes(name);
+  const double count = static_cast<double>(std::max<int64_t>(1, n));
+  if (name == "base") return {{model_.type == "occupancy" ? "accuracy" : "sdf_l1", sum / count}};
+  if (name == "fine") return {{"fine_l1", sum / count}};
+  return {{"normal_l1", sum / count}, {"normal_angle_deg", sum2 / count}};
+}
+
+void RafareTrainer::write_val_meshes(const std::string& stage_name) {
+  const int64_t R = extras_.val_mesh_resolution;
+  if (R < 8 || extras_.val_mesh_count < 1) return;
+  fs::create_directories(fs::path(work_dir_) / "meshes");
+  // Grid nodes in the cube frame, [1, R^3, 3], node [i,j,k] at -1 + 2(i,j,k)/R.
+  const at::Tensor axis = at::arange(R, at::TensorOptions().dtype(at::kFloat)) * (2.0f / R) - 1.0f;
+  const auto g = at::meshgrid({axis, axis, axis}, "ij");
+  const at::Tensor nodes = at::stack({g[0].reshape(-1), g[1].reshape(-1), g[2].reshape(-1)}, 1).to(device_);
+  const int64_t count = std::min<int64_t>(extras_.val_mesh_count, static_cast<int64_t>(*val_set_->size()));
+  const int64_t chunk = 65536;
+  for (int64_t s = 0; s < count; ++s) {
+    const PairSample sample = val_set_->load(static_cast<size_t>(s), 0);
+    const at::Tensor input = sample.input.unsqueeze(0).to(device_), calib = sample.calib.unsqueeze(0).to(device_);
+    auto eval_net = [&](models::PixelAlignedNetImpl* net) {
+      net->eval();
+      net->filter(input);
+      std::vector<at::Tensor> parts;
+      for (int64_t i = 0; i < nodes.size(0); i += chunk) {
+        const at::Tensor p = nodes.slice(0, i, std::min(i + chunk, nodes.size(0))).unsqueeze(0);
+        parts.push_back(net->query(p, calib).back().squeeze(0));
+      }
+      net->train((net == base_net() && stage_name == "base") || (fine_ && net == fine_.get() && stage_name == "fine"));
+      return at::cat(parts).reshape({R, R, R});
+    };
+    at::Tensor grid = eval_net(base_net());
+    float level = 0.0f;
+    if (model_.type == "occupancy") {
+      grid = 0.5f - grid;  // inside > 0.5 -> negative, as an SDF
+    } else if (stage_name == "fine") {
+      grid = models::compose(grid, eval_net(fine_.get()), model_.hierarchy);
+    }
+    geometry::Grid cpu;
+    cpu.resolution = static_cast<int>(R);
+    const at::Tensor c = grid.to(at::kCPU).contiguous();
+    cpu.values.assign(c.data_ptr<float>(), c.data_ptr<float>() + c.numel());
+    const auto mesh = geometry::marching_cubes(cpu, level);
+    const std::string path = (fs::path(work_dir_) / "meshes" /
+                              (stage_name + "_iter" + std::to_string(completed_iters()) + "_" + sample.id + ".ply"))
+                                 .string();
+    if (mesh.num_faces() > 0) geometry::write_ply(path, geometry::largest_connected_component(mesh));
+  }
+}
+
+}  // namespace rafare

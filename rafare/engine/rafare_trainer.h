@@ -1,0 +1,81 @@
+#pragma once
+// The RAFaRe trainer: the engine's fixed loop (train_loop.h) with the method's
+// three stages, each a subset a config may enable (train.<stage>.enabled):
+//
+//   base     f_base (or PIFu's occupancy net when model.type = occupancy) on
+//            the raw SDF d at the sampled points; MSE averaged over stacks.
+//   fine     f_fine on d - d_box5 (paper) or on d - f_base's prediction
+//            (released code; f_base frozen); MSE averaged over stacks.
+//   normals  two pix2pixHD LocalEnhancers regress the front and back normal
+//            maps from the unmasked image, each with a multi-scale
+//            discriminator: LSGAN + feature matching + L1 (+ optional VGG19).
+//
+// Checkpoint module names (also the export bundle's file names): base, fine,
+// normal_front, normal_back, disc_front, disc_back; only those of enabled
+// stages exist. Each stage has its own loader (batch size, points per item),
+// optimizer(s) and LR schedule. Validation (every train.val_period and at
+// each stage end) reports SDF L1 at held-out val points (or normal-map L1 and
+// angle) and writes meshes of the first val samples to <work_dir>/meshes/.
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "rafare/data/pair_loader.h"
+#include "rafare/engine/model_config.h"
+#include "rafare/engine/train_config.h"
+#include "rafare/engine/train_loop.h"
+
+namespace rafare {
+
+class Config;
+
+struct RafareTrainerExtras {
+  int64_t val_mesh_resolution = 64;  // dense grid of the validation meshes
+  int64_t val_mesh_count = 2;        // val samples meshed per validation
+  bool hooks = true;                 // register the standard hooks (tests may not want them)
+  bool progress = true;              // the console progress bar
+};
+
+class RafareTrainer : public TrainerBase {
+ public:
+  // Builds networks, loaders, stages and hooks from a resolved config
+  // (the only place this layer reads one). Throws rafare::Error naming the key
+  // or file at fault.
+  explicit RafareTrainer(const Config& config, RafareTrainerExtras extras = {});
+  ~RafareTrainer() override;
+
+  std::map<std::string, double> run_step() override;
+  std::map<std::string, double> validate() override;
+  std::map<std::string, torch::nn::Module*> checkpoint_modules() override;
+  void begin_stage() override;
+
+  const ModelConfig& model_config() const { return model_; }
+  torch::Device device() const { return device_; }
+  // The networks (null when their stage is disabled).
+  models::PixelAlignedNetImpl* base_net();
+  models::FineSdfNet fine_net() { return fine_; }
+
+ private:
+  struct StageData;
+  PairBatch next_batch(StageData& data);
+  std::map<std::string, double> step_base(const PairBatch& b);
+  std::map<std::string, double> step_fine(const PairBatch& b);
+  std::map<std::string, double> step_normals(const PairBatch& b);
+  void write_val_meshes(const std::string& stage);
+
+  ModelConfig model_;
+  TrainConfig train_;
+  RafareTrainerExtras extras_;
+  torch::Device device_;
+  models::BaseSdfNet base_{nullptr};
+  models::OccupancyNet occupancy_{nullptr};
+  models::FineSdfNet fine_{nullptr};
+  nn::LocalEnhancer normal_front_{nullptr}, normal_back_{nullptr};
+  nn::MultiscaleDiscriminator disc_front_{nullptr}, disc_back_{nullptr};
+  std::map<std::string, std::unique_ptr<StageData>> data_;  // by stage name
+  std::unique_ptr<PairDataset> val_set_;
+  std::string work_dir_;
+};
+
+}  // namespace rafare

@@ -1,0 +1,81 @@
+// The shipped configs: they load, the ablations hold only their difference
+// from configs/base.yaml (the rows of the paper's Table 4), and every config
+// gets its own default run folder.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <set>
+
+#include "rafare/core/config.h"
+#include "rafare/core/rafare_schema.h"
+#include "rafare/engine/model_config.h"
+#include "rafare/engine/train_config.h"
+
+namespace fs = std::filesystem;
+using namespace rafare;
+
+namespace {
+
+Config load(const std::string& rel) {
+  return load_config(std::string(RAFARE_SOURCE_DIR) + "/configs/" + rel, {}, rafare_schema());
+}
+
+std::set<std::string> differing_keys(const Config& a, const Config& b) {
+  std::set<std::string> d;
+  for (const auto& k : a.keys())
+    if (value_to_string(a.get(k)) != value_to_string(b.get(k))) d.insert(k);
+  return d;
+}
+
+std::vector<std::string> stages(const Config& c) {
+  std::vector<std::string> s;
+  for (const auto& st : train_config_from(c).stages) s.push_back(st.name);
+  return s;
+}
+
+}  // namespace
+
+TEST(Configs, EveryShippedConfigLoadsAndBuildsItsModelOptions) {
+  int n = 0;
+  for (auto& e : fs::recursive_directory_iterator(std::string(RAFARE_SOURCE_DIR) + "/configs")) {
+    if (e.path().extension() != ".yaml") continue;
+    const Config c = load_config(e.path().string(), {}, rafare_schema());
+    EXPECT_NO_THROW(model_config_from(c)) << e.path();
+    ++n;
+  }
+  EXPECT_GE(n, 7);
+}
+
+TEST(Configs, BaseIsThePapersSettings) {
+  const Config c = load("base.yaml");
+  EXPECT_EQ(c.get_int("data.resolution"), 512);
+  EXPECT_EQ(c.get_int("model.base.num_stacks"), 4);
+  EXPECT_EQ(c.get_int("train.base.points"), 5000);
+  EXPECT_EQ(c.get_string("train.base.optimizer"), "rmsprop");
+  EXPECT_DOUBLE_EQ(c.get_float("train.base.lr"), 1e-3);
+  EXPECT_EQ(c.get_int("train.base.epochs"), 30);
+  EXPECT_EQ(c.get_int_list("train.base.lr_steps"), std::vector<int64_t>{10});
+  EXPECT_EQ(c.get_string("train.normals.optimizer"), "adam");
+  EXPECT_EQ(stages(c), (std::vector<std::string>{"base", "fine", "normals"}));
+}
+
+TEST(Configs, AblationsHoldOnlyTheirDifference) {
+  const Config base = load("base.yaml");
+  EXPECT_EQ(differing_keys(load("ablations/pifu_occupancy.yaml"), base),
+            (std::set<std::string>{"model.type", "train.fine.enabled", "train.normals.enabled"}));
+  EXPECT_EQ(differing_keys(load("ablations/base.yaml"), base),
+            (std::set<std::string>{"train.fine.enabled", "train.normals.enabled"}));
+  EXPECT_EQ(differing_keys(load("ablations/base_fine.yaml"), base), (std::set<std::string>{"train.normals.enabled"}));
+  EXPECT_TRUE(differing_keys(load("ablations/base_fine_norm.yaml"), base).empty());
+  EXPECT_EQ(stages(load("ablations/base.yaml")), std::vector<std::string>{"base"});
+  EXPECT_EQ(stages(load("ablations/base_fine.yaml")), (std::vector<std::string>{"base", "fine"}));
+}
+
+TEST(Configs, EachConfigHasItsOwnRunFolder) {
+  std::set<std::string> dirs;
+  for (const char* f : {"base.yaml", "quick.yaml", "ablations/base.yaml", "ablations/base_fine.yaml",
+                        "ablations/base_fine_norm.yaml", "ablations/pifu_occupancy.yaml"})
+    EXPECT_TRUE(dirs.insert(resolve_work_dir(load(f))).second) << f;
+  EXPECT_EQ(resolve_work_dir(load("ablations/base.yaml")), "experiments/ablations/base");
+  EXPECT_EQ(resolve_work_dir(load("quick.yaml")), "experiments/quick");
+}

@@ -1,0 +1,152 @@
+// The RAFaRe trainer on real embedded data: it learns (overfitting four
+// samples cuts the SDF loss 10x), a killed run resumes bit for bit, and all
+// three stages run end to end with checkpoints, logs and validation meshes.
+#include "rafare/engine/rafare_trainer.h"
+
+#include <ATen/Parallel.h>
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <numeric>
+
+#include "rafare/core/config.h"
+#include "rafare/core/rafare_schema.h"
+#include "rafare/dataset/generator.h"
+#include "tests/temp_dir.h"
+
+namespace fs = std::filesystem;
+using namespace rafare;
+
+namespace {
+
+// A small embedded dataset shared by the tests of this program (4 train samples).
+const std::string& dataset_root() {
+  static rafare::testing::TempDir dir("rafare_trainer_data");
+  static const std::string root = [] {
+    dataset::GeneratorOptions o;
+    o.out = dir.path("ds");
+    o.count = 6;
+    o.resolution = 96;
+    o.grid = 64;
+    o.band = 0.06;
+    o.points = 4000;
+    o.seed = 3;
+    o.subdivision = 1;
+    dataset::make_dataset(o);
+    return o.out;
+  }();
+  return root;
+}
+
+Config quick(const std::string& work_dir, std::vector<std::string> extra) {
+  std::vector<std::string> o{"data.root=" + dataset_root(), "data.resolution=96", "data.num_workers=0",
+                             "train.work_dir=" + work_dir, "model.normals.resolution=64"};
+  o.insert(o.end(), extra.begin(), extra.end());
+  return load_config(std::string(RAFARE_SOURCE_DIR) + "/configs/quick.yaml", o, rafare_schema());
+}
+
+// Records every step's losses.
+struct LossRecorder : Hook {
+  std::vector<std::map<std::string, double>> losses;
+  int64_t stop_at = -1;
+  void after_step(TrainerBase& t) override {
+    losses.push_back(t.last_losses());
+    if (t.completed_iters() == stop_at) t.request_stop();
+  }
+};
+
+RafareTrainerExtras quiet(int64_t mesh_resolution = 32) {
+  RafareTrainerExtras e;
+  e.val_mesh_resolution = mesh_resolution;
+  e.val_mesh_count = 1;
+  e.progress = false;
+  return e;
+}
+
+double mean_loss(const std::vector<std::map<std::string, double>>& l, size_t from, size_t to) {
+  double s = 0;
+  for (size_t i = from; i < to; ++i) s += l[i].at("loss");
+  return s / static_cast<double>(to - from);
+}
+
+}  // namespace
+
+TEST(RafareTrainer, OverfittingFourSamplesCutsTheSdfLossTenfold) {
+  rafare::testing::TempDir work("rafare_trainer_overfit");
+  const Config c = quick(work.path("run"), {"data.augment.enabled=false", "train.fine.enabled=false",
+                                            "train.normals.enabled=false", "train.base.max_iters=400",
+                                            "train.base.lr_steps=[10000]", "train.val_period=0",
+                                            "train.checkpoint_period=0"});
+  RafareTrainer t(c, quiet());
+  auto rec = std::make_shared<LossRecorder>();
+  t.register_hook(rec);
+  t.train();
+  ASSERT_EQ(rec->losses.size(), 400u);
+  const double first = mean_loss(rec->losses, 0, 10), last = mean_loss(rec->losses, 390, 400);
+  EXPECT_LT(last, first / 10) << "first 10 iterations " << first << ", last 10 " << last;
+  EXPECT_TRUE(fs::exists(work.path("run/checkpoints/last")));
+}
+
+TEST(RafareTrainer, AKilledRunResumesBitForBit) {
+  at::set_num_threads(1);
+  rafare::testing::TempDir work("rafare_trainer_resume");
+  const std::vector<std::string> o{"train.normals.enabled=false", "train.base.max_iters=8",
+                                   "train.fine.max_iters=6", "train.checkpoint_period=5", "train.val_period=0",
+                                   "runtime.deterministic=true"};
+  std::vector<std::map<std::string, double>> straight;
+  {
+    RafareTrainer t(quick(work.path("a"), o), quiet());
+    auto rec = std::make_shared<LossRecorder>();
+    t.register_hook(rec);
+    t.train();
+    straight = rec->losses;
+  }
+  ASSERT_EQ(straight.size(), 14u);
+  {
+    RafareTrainer t(quick(work.path("b"), o), quiet());
+    auto rec = std::make_shared<LossRecorder>();
+    rec->stop_at = 12;  // killed in the fine stage, after the checkpoint at 10
+    t.register_hook(rec);
+    t.train();
+  }
+  RafareTrainer t(quick(work.path("b"), o), quiet());
+  auto rec = std::make_shared<LossRecorder>();
+  t.register_hook(rec);
+  const std::string from = t.resume("last");
+  EXPECT_NE(from.find("0000000010"), std::string::npos) << from;
+  t.train();
+  ASSERT_EQ(rec->losses.size(), 4u);
+  for (size_t i = 0; i < 4; ++i) EXPECT_EQ(rec->losses[i].at("loss"), straight[10 + i].at("loss")) << "iteration " << 11 + i;
+  at::set_num_threads(2);
+}
+
+TEST(RafareTrainer, AllThreeStagesRunWithCheckpointsLogsAndMeshes) {
+  rafare::testing::TempDir work("rafare_trainer_stages");
+  const Config c = quick(work.path("run"), {"train.base.max_iters=3", "train.fine.max_iters=2",
+                                            "train.normals.max_iters=2", "train.val_period=0",
+                                            "train.checkpoint_period=0"});
+  RafareTrainer t(c, quiet());
+  const auto modules = t.checkpoint_modules();
+  for (const char* m : {"base", "fine", "normal_front", "normal_back", "disc_front", "disc_back"})
+    EXPECT_TRUE(modules.count(m)) << m;
+  t.train();
+  for (const auto& [k, v] : t.last_losses()) EXPECT_TRUE(std::isfinite(v)) << k;
+  EXPECT_TRUE(t.last_losses().count("g_l1"));
+  EXPECT_TRUE(fs::exists(work.path("run/logs/metrics.jsonl")));
+  EXPECT_TRUE(fs::exists(work.path("run/logs/train.log")));
+  int meshes = 0, events = 0;
+  for (auto& e : fs::directory_iterator(work.path("run/meshes"))) meshes += e.path().extension() == ".ply";
+  for (auto& e : fs::directory_iterator(work.path("run/tb"))) events += 1;
+  EXPECT_EQ(meshes, 2) << "one val mesh at the end of base and one of fine";
+  EXPECT_EQ(events, 1);
+}
+
+TEST(RafareTrainer, AFineStageWithoutSdfModelIsAnError) {
+  rafare::testing::TempDir work("rafare_trainer_err");
+  try {
+    RafareTrainer t(quick(work.path("run"), {"model.type=occupancy"}));
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("model.type"), std::string::npos) << e.what();
+  }
+}
