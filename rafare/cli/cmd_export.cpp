@@ -3,8 +3,10 @@
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
+#include <filesystem>
 
 #include "rafare/cli/command.h"
+#include "rafare/engine/checkpoint.h"
 #include "rafare/engine/model_bundle.h"
 
 namespace {
@@ -16,12 +18,22 @@ int run_export(int argc, char** argv) {
                "  rafare export --checkpoint experiments/quick/checkpoints/ckpt_0000001000_normals.pt --out bundle/",
                argv[0]);
   std::string checkpoint, out;
-  app.add_option("--checkpoint", checkpoint, "training checkpoint (.pt)")->required();
+  app.add_option("--checkpoint", checkpoint,
+                 "training checkpoint (.pt), a checkpoints/last pointer, or a run folder (its newest checkpoint)")
+      ->required();
   app.add_option("--out", out, "bundle folder (created)")->required();
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
+  }
+  namespace fs = std::filesystem;
+  if (fs::is_directory(checkpoint)) {
+    const fs::path dir = fs::exists(fs::path(checkpoint) / "checkpoints") ? fs::path(checkpoint) / "checkpoints"
+                                                                        : fs::path(checkpoint);
+    checkpoint = rafare::CheckpointManager(dir.string()).resolve("last");
+  } else if (fs::path(checkpoint).filename() == "last") {
+    checkpoint = rafare::CheckpointManager(fs::path(checkpoint).parent_path().string()).resolve("last");
   }
   const rafare::ExportReport r = rafare::export_bundle(checkpoint, out);
   for (const auto& m : r.modules) {
