@@ -8,16 +8,13 @@
 #include <sstream>
 
 #include "rafare/core/error.h"
+#include "rafare/nn/tensor_shape.h"
 
 namespace rafare::models {
+using nn::shape_of;
 
 namespace {
 
-std::string shape_of(const at::Tensor& t) {
-  std::ostringstream s;
-  s << t.sizes();
-  return s.str();
-}
 
 void check_grid(const at::Tensor& g, const std::string& what) {
   if (!g.defined() || (g.dim() != 3 && g.dim() != 4) || g.size(-1) != g.size(-2) || g.size(-2) != g.size(-3))

@@ -12,19 +12,12 @@
 
 #include "rafare/core/error.h"
 #include "rafare/core/labels.h"
+#include "rafare/nn/tensor_shape.h"
 
 namespace rafare::models {
+using nn::shape_of;
 namespace {
 
-std::string shape_of(const at::Tensor& x) {
-  std::ostringstream s;
-  if (x.defined()) {
-    s << x.sizes();
-  } else {
-    s << "undefined";
-  }
-  return s.str();
-}
 
 void check_normals(const at::Tensor& n, const std::string& what) {
   if (!n.defined() || n.dim() != 4 || n.size(1) != 3 || n.size(2) != n.size(3) || !n.is_floating_point()) {

@@ -10,16 +10,13 @@
 
 #include "rafare/core/error.h"
 #include "rafare/nn/conv_block.h"
+#include "rafare/nn/tensor_shape.h"
 
 namespace rafare::models {
+using nn::shape_of;
 
 namespace {
 
-std::string shape_of(const at::Tensor& t) {
-  std::ostringstream s;
-  s << t.sizes();
-  return s.str();
-}
 
 bool starts_with(const std::string& s, const std::string& p) { return s.compare(0, p.size(), p) == 0; }
 

@@ -3,16 +3,13 @@
 #include <sstream>
 
 #include "rafare/core/error.h"
+#include "rafare/nn/tensor_shape.h"
 
 namespace rafare::models {
+using nn::shape_of;
 
 namespace {
 
-std::string shape_of(const at::Tensor& t) {
-  std::ostringstream s;
-  s << t.sizes();
-  return s.str();
-}
 
 void check_head_width(const nn::SdfMlpOptions& head, int64_t feature_channels, const std::string& what) {
   if (head.filter_channels().empty() || head.filter_channels().front() != feature_channels + 1)

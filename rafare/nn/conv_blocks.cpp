@@ -13,16 +13,12 @@
 #include "rafare/nn/conv_block.h"
 #include "rafare/nn/equal_conv.h"
 #include "rafare/nn/hourglass.h"
+#include "rafare/nn/tensor_shape.h"
 
 namespace rafare::nn {
 
 namespace {
 
-std::string shape_of(const at::Tensor& t) {
-  std::ostringstream s;
-  s << t.sizes();
-  return s.str();
-}
 
 void check_groups(NormType type, int64_t channels, int64_t groups, const std::string& what) {
   if (channels <= 0) throw Error(what + ": channel count must be positive, got " + std::to_string(channels));

@@ -9,21 +9,9 @@
 #include <string>
 
 #include "rafare/core/error.h"
+#include "rafare/nn/tensor_shape.h"
 
 namespace rafare::nn {
-namespace {
-
-std::string shape_of(const at::Tensor& x) {
-  std::ostringstream s;
-  if (x.defined()) {
-    s << x.sizes();
-  } else {
-    s << "undefined";
-  }
-  return s.str();
-}
-
-}  // namespace
 
 at::Tensor lsgan_loss(const ScaleFeatures& predictions, bool target_is_real) {
   if (predictions.empty()) throw Error("lsgan_loss: predictions: expected at least one scale, found none");

@@ -12,17 +12,13 @@
 #include <sstream>
 
 #include "rafare/core/error.h"
+#include "rafare/nn/tensor_shape.h"
 
 namespace rafare::nn {
 namespace {
 
 namespace tnn = torch::nn;
 
-std::string shape_of(const at::Tensor& x) {
-  std::ostringstream s;
-  s << x.sizes();
-  return s.str();
-}
 
 // x must be a floating [B, channels, H, W] with H, W multiples of `multiple`
 // and at least `min_size`.

@@ -11,16 +11,12 @@
 
 #include "rafare/core/error.h"
 #include "rafare/nn/sdf_mlp.h"
+#include "rafare/nn/tensor_shape.h"
 
 namespace rafare::nn {
 
 namespace {
 
-std::string shape_of(const at::Tensor& t) {
-  std::ostringstream s;
-  s << t.sizes();
-  return s.str();
-}
 
 void check_same_device(const at::Tensor& a, const at::Tensor& b, const std::string& what) {
   if (a.device() != b.device())

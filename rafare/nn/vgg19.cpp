@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "rafare/core/error.h"
+#include "rafare/nn/tensor_shape.h"
 
 namespace rafare::nn {
 namespace {
@@ -19,15 +20,6 @@ namespace tnn = torch::nn;
 // vgg19 ('E') up to relu5_1: widths of the convs, 0 = 2x2 max-pool.
 constexpr std::array<int, 17> kLayout = {64, 64, 0, 128, 128, 0, 256, 256, 256, 256, 0, 512, 512, 512, 512, 0, 512};
 
-std::string shape_of(const at::Tensor& x) {
-  std::ostringstream s;
-  if (x.defined()) {
-    s << x.sizes();
-  } else {
-    s << "undefined";
-  }
-  return s.str();
-}
 
 template <class Lookup>
 void load_impl(VGGLossImpl& self, bool& loaded, Lookup&& lookup) {
