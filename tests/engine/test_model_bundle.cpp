@@ -28,8 +28,13 @@
 #include "rafare/nn/pix2pixhd.h"
 #include "tests/expect_error.h"
 #include "tests/temp_dir.h"
+#include "tests/subprocess.h"
 
 namespace {
+
+using rafare::testing::kPython;
+using rafare::testing::python_has_torch;
+using rafare::testing::run_command;
 
 namespace fs = std::filesystem;
 namespace rm = rafare::models;
@@ -40,29 +45,8 @@ using rafare::testing::TempDir;
 using Entries = std::vector<std::pair<std::string, at::Tensor>>;
 using Dict = c10::impl::GenericDict;
 
-const char* kPython = "/usr/bin/python3";
 
-std::string run(const std::string& cmd, int* status) {
-  std::string out;
-  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-  if (!p) {
-    *status = -1;
-    return out;
-  }
-  char buf[4096];
-  while (fgets(buf, sizeof buf, p)) out += buf;
-  *status = pclose(p);
-  return out;
-}
 
-bool python_has_torch() {
-  static const bool ok = [] {
-    int status = 0;
-    run(std::string(kPython) + " -c 'import torch'", &status);
-    return status == 0;
-  }();
-  return ok;
-}
 
 std::string tool(const std::string& name) { return std::string(RAFARE_SOURCE_DIR) + "/tools/reference/" + name; }
 
@@ -136,7 +120,7 @@ void write_names(const std::string& path, const std::vector<std::pair<std::strin
 
 std::string make_state_dict(const std::string& names, const std::string& prefix) {
   int status = 0;
-  const std::string out = run(std::string(kPython) + " " + tool("make_state_dict.py") + " " + names + " " + prefix, &status);
+  const std::string out = run_command(std::string(kPython) + " " + tool("make_state_dict.py") + " " + names + " " + prefix, &status);
   EXPECT_EQ(status, 0) << out;
   return out;
 }
@@ -200,7 +184,7 @@ TEST(ModelBundle, ExportWritesTorchLoadableStateDicts) {
   for (const auto& [file, want] : expected) d.insert(file, dict_of(want));
   save_pickle(dir.path("expected.pt"), d);
   int status = 0;
-  const std::string py = run(std::string(kPython) + " " + tool("check_export.py") + " " + out + " " +
+  const std::string py = run_command(std::string(kPython) + " " + tool("check_export.py") + " " + out + " " +
                                  dir.path("expected.pt"), &status);
   EXPECT_EQ(status, 0) << py;
   EXPECT_NE(py.find("OK"), std::string::npos) << py;
@@ -334,7 +318,7 @@ TEST(ModelBundle, ImportPix2PixHDRoundTrip) {
   d.insert("normal_back.pth", want);
   save_pickle(dir.path("expected.pt"), d);
   int status = 0;
-  const std::string py = run(std::string(kPython) + " " + tool("check_export.py") + " " + dir.path("bundle") + " " +
+  const std::string py = run_command(std::string(kPython) + " " + tool("check_export.py") + " " + dir.path("bundle") + " " +
                                  dir.path("expected.pt"), &status);
   EXPECT_EQ(status, 0) << py;
   EXPECT_NE(py.find("OK"), std::string::npos) << py;

@@ -25,32 +25,19 @@
 #include "rafare/models/sdf_nets.h"
 #include "rafare/nn/init_weights.h"
 #include "tests/temp_dir.h"
+#include "tests/subprocess.h"
 
 namespace rm = rafare::models;
 namespace rn = rafare::nn;
 
 namespace {
 
-const char* kPython = "/usr/bin/python3";
+using rafare::testing::kPython;
+using rafare::testing::python_has_torch;
+using rafare::testing::run_command;
 
-std::string run(const std::string& cmd, int* status) {
-  std::string out;
-  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-  if (!p) {
-    *status = -1;
-    return out;
-  }
-  char buf[4096];
-  while (fgets(buf, sizeof buf, p)) out += buf;
-  *status = pclose(p);
-  return out;
-}
 
-bool python_has_torch() {
-  int status = 0;
-  run(std::string(kPython) + " -c 'import torch'", &status);
-  return status == 0;
-}
+
 
 // Biases and norm affines random too, so a swapped or dropped key would show.
 void randomise(torch::nn::Module& m, uint64_t seed) {
@@ -90,7 +77,7 @@ std::pair<double, double> check(const Dict& d, const std::string& name) {
   const std::vector<char> bytes = torch::jit::pickle_save(c10::IValue(d));
   std::ofstream(file, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
   int status = 0;
-  const std::string out = run(std::string(kPython) + " " + RAFARE_SOURCE_DIR +
+  const std::string out = run_command(std::string(kPython) + " " + RAFARE_SOURCE_DIR +
                                   "/tools/reference/rafare_reference.py --check " + file, &status);
   EXPECT_EQ(status, 0) << out;
   std::pair<double, double> r{-1, -1};

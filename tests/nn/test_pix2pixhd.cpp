@@ -19,9 +19,14 @@
 #include "rafare/nn/pix2pixhd.h"
 #include "tests/expect_error.h"
 #include "tests/temp_dir.h"
+#include "tests/subprocess.h"
 
 namespace rafare::nn {
 namespace {
+
+using rafare::testing::kPython;
+using rafare::testing::python_has_torch;
+using rafare::testing::run_command;
 
 using rafare::testing::error_of;
 using rafare::testing::expect_mentions;
@@ -201,24 +206,7 @@ TEST(MultiscaleDiscriminator, GradientsAndErrors) {
 }
 
 // ---- Parity with the PyTorch reference -------------------------------------
-std::string run_capture(const std::string& cmd, int* status) {
-  std::string out;
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) {
-    *status = -1;
-    return out;
-  }
-  char buf[512];
-  while (fgets(buf, sizeof buf, p)) out += buf;
-  *status = pclose(p);
-  return out;
-}
 
-bool python_has_torch() {
-  int status = 0;
-  run_capture("/usr/bin/python3 -c 'import torch' >/dev/null 2>&1", &status);
-  return status == 0;
-}
 
 // Randomises every parameter (biases too, which the init zeroes), writes the
 // case file, runs the reference and returns its max relative difference.
@@ -251,7 +239,7 @@ double parity(torch::nn::Module& net, const std::string& kind, const c10::Dict<s
   const std::vector<char> bytes = torch::jit::pickle_save(c10::IValue(cas));
   std::ofstream(file, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
   int status = 0;
-  const std::string out = run_capture("/usr/bin/python3 " RAFARE_SOURCE_DIR "/tools/reference/pix2pixhd_reference.py " +
+  const std::string out = run_command("/usr/bin/python3 " RAFARE_SOURCE_DIR "/tools/reference/pix2pixhd_reference.py " +
                                           file + " 2>&1",
                                       &status);
   std::cout << kind << ": " << out;
