@@ -32,4 +32,6 @@ if(RAFARE_WITH_TORCH)
   rafare_tests(nn rafare_nn)
   rafare_tests(models rafare_models)
   rafare_tests(engine rafare_engine)
+  rafare_tests(eval rafare_eval)
+  add_dependencies(test_eval_reconstructor rafare)  # runs the built `rafare reconstruct`
 endif()

@@ -1,0 +1,163 @@
+// `rafare reconstruct`: image (+ face parsing) -> mesh with an exported model
+// bundle (rafare/eval/reconstructor.h).
+#include <CLI/CLI.hpp>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "rafare/cli/command.h"
+#include "rafare/core/error.h"
+#include "rafare/eval/reconstructor.h"
+#include "rafare/geometry/mesh_io.h"
+
+namespace {
+
+using rafare::Error;
+
+bool ends_with(const std::string& s, const std::string& suffix) {
+  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+void check_out(const std::string& out, const std::string& where) {
+  if (!ends_with(out, ".ply") && !ends_with(out, ".obj"))
+    throw Error(where + "output '" + out + "': expected a file name ending in .obj or .ply");
+}
+
+// A non-square image is centre-cropped to its shorter side (the face is
+// expected in the middle, as the paper's crops), then resized to the model's
+// input size: area averages for the image, nearest for the labels.
+cv::Mat to_model_size(const cv::Mat& m, int size, bool labels) {
+  const int s = std::min(m.rows, m.cols);
+  cv::Mat sq = m(cv::Rect((m.cols - s) / 2, (m.rows - s) / 2, s, s)), out;
+  if (s == size) return sq.clone();
+  cv::resize(sq, out, cv::Size(size, size), 0, 0, labels ? cv::INTER_NEAREST : (s > size ? cv::INTER_AREA : cv::INTER_LINEAR));
+  return out;
+}
+
+struct Job {
+  std::string image, parsing, out;
+};
+
+void run_one(rafare::eval::Reconstructor& rec, const Job& job, const rafare::eval::ReconstructOptions& options) {
+  check_out(job.out, "");
+  if (job.parsing.empty())
+    throw Error("image '" + job.image +
+                "': a face parsing map is required (--parsing P.png, CelebAMask-HQ labels 0..18, 8-bit): rafare has "
+                "no parsing network yet");
+  const cv::Mat image = cv::imread(job.image, cv::IMREAD_COLOR);
+  if (image.empty()) throw Error("cannot read image '" + job.image + "' (expected a PNG or JPEG)");
+  const cv::Mat parsing = cv::imread(job.parsing, cv::IMREAD_UNCHANGED);
+  if (parsing.empty()) throw Error("cannot read parsing map '" + job.parsing + "'");
+  if (parsing.type() != CV_8UC1)
+    throw Error("parsing map '" + job.parsing + "': expected an 8-bit single-channel PNG of labels 0..18");
+  if (parsing.size() != image.size())
+    throw Error("parsing map '" + job.parsing + "' is " + std::to_string(parsing.cols) + "x" +
+                std::to_string(parsing.rows) + " but image '" + job.image + "' is " + std::to_string(image.cols) + "x" +
+                std::to_string(image.rows) + "; expected the same size");
+  const int size = rec.input_resolution();
+  const rafare::eval::Reconstruction r =
+      rec.reconstruct(to_model_size(image, size, false), to_model_size(parsing, size, true), options);
+  rafare::geometry::write_mesh(job.out, r.mesh);
+  const auto& t = r.timing;
+  std::printf("%s: %zu vertices, %zu faces (R = %d, %s%s%s)\n", job.out.c_str(), r.mesh.num_vertices(),
+              r.mesh.num_faces(), options.resolution, options.coarse_to_fine ? "coarse to fine" : "dense",
+              r.used_fine ? ", fine" : "", r.used_normals ? ", normals" : "");
+  std::printf("  time: encoders %.3f s, queries %.3f s, compose %.3f s, carving %.3f s, meshing %.3f s, total %.3f s\n",
+              t.encoders, t.queries, t.compose, t.carving, t.meshing, t.total);
+  const long long q = r.base_queries + r.fine_queries;
+  std::printf("  queries: base %lld, fine %lld, total %lld; dense %lld (%.1fx fewer)\n",
+              static_cast<long long>(r.base_queries), static_cast<long long>(r.fine_queries), q,
+              static_cast<long long>(r.dense_queries), q > 0 ? double(r.dense_queries) / double(q) : 0.0);
+  if (r.mesh.num_faces() == 0) std::fprintf(stderr, "rafare reconstruct: warning: %s is empty (no surface found)\n", job.out.c_str());
+}
+
+int run_reconstruct(int argc, char** argv) {
+  CLI::App app("Reconstruct a face mesh (cube frame, OBJ or PLY) from one image and its face parsing with a bundle\n"
+               "written by `rafare export`: f_base, box filter + f_fine, normal carving, clean-up, marching cubes,\n"
+               "largest component. A non-square image is centre-cropped to square, then resized to the model's\n"
+               "data.resolution.\n"
+               "  rafare reconstruct --model bundle/ --image face.png --parsing face_parsing.png --out face.obj\n"
+               "  rafare reconstruct --model bundle/ --list jobs.txt   (lines: IMAGE PARSING OUT)",
+               argv[0]);
+  std::string model, device = "cpu", list;
+  Job job;
+  rafare::eval::ReconstructOptions o;
+  bool dense = false, no_fine = false, no_normals = false;
+  app.add_option("--model", model, "bundle folder (rafare export)")->required();
+  app.add_option("--image", job.image, "input image (PNG/JPEG)");
+  app.add_option("--parsing", job.parsing, "face parsing map: 8-bit PNG of CelebAMask-HQ labels (required)");
+  app.add_option("--out", job.out, "output mesh, .obj or .ply");
+  app.add_option("--list", list, "batch: a file of lines 'IMAGE PARSING OUT' ('#' starts a comment)");
+  app.add_option("--resolution", o.resolution, "SDF grid resolution R")->capture_default_str();
+  app.add_flag("--dense", dense, "evaluate all R^3 nodes (the released code) instead of coarse to fine");
+  app.add_flag("--no-fine", no_fine, "skip f_fine (and the box filter): the f_base ablation row");
+  app.add_flag("--no-normals", no_normals, "skip the normal carving");
+  app.add_option("--coarse-step", o.coarse_step, "first node spacing of coarse to fine, in voxels")->capture_default_str();
+  app.add_option("--chunk", o.chunk, "points per network query")->capture_default_str();
+  app.add_option("--device", device, "cpu, cuda or cuda:N")->capture_default_str();
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  o.coarse_to_fine = !dense;
+  o.use_fine = !no_fine;
+  o.use_normals = !no_normals;
+
+  std::vector<Job> jobs;
+  if (!list.empty()) {
+    if (!job.image.empty() || !job.parsing.empty() || !job.out.empty())
+      throw Error("--list '" + list + "' replaces --image, --parsing and --out; give one or the other");
+    std::ifstream f(list);
+    if (!f) throw Error("cannot read --list '" + list + "'");
+    std::string line;
+    for (int n = 1; std::getline(f, line); ++n) {
+      if (const auto h = line.find('#'); h != std::string::npos) line.resize(h);
+      std::istringstream ss(line);
+      Job j;
+      std::string extra;
+      if (!(ss >> j.image)) continue;
+      if (!(ss >> j.parsing >> j.out) || (ss >> extra))
+        throw Error("--list '" + list + "', line " + std::to_string(n) + ": expected 'IMAGE PARSING OUT'");
+      check_out(j.out, "--list '" + list + "', line " + std::to_string(n) + ": ");
+      jobs.push_back(j);
+    }
+    if (jobs.empty()) throw Error("--list '" + list + "' holds no job");
+  } else {
+    if (job.image.empty()) throw Error("give --image (with --parsing and --out) or --list");
+    if (job.out.empty()) throw Error("--out is required with --image");
+    check_out(job.out, "--out: ");
+    if (job.parsing.empty())
+      throw Error("--parsing is required: rafare has no face parsing network yet, so give the image's parsing map "
+                  "(8-bit PNG of CelebAMask-HQ labels 0..18)");
+    jobs.push_back(job);
+  }
+
+  rafare::eval::Reconstructor rec(model, device);
+  if (jobs.size() == 1) {
+    run_one(rec, jobs[0], o);
+    return 0;
+  }
+  // Batch: one bad item is reported and the others still run.
+  int failed = 0;
+  for (const Job& j : jobs) {
+    try {
+      run_one(rec, j, o);
+    } catch (const Error& e) {
+      ++failed;
+      std::fprintf(stderr, "rafare reconstruct: %s: %s\n", j.image.c_str(), e.what());
+    }
+  }
+  std::printf("%zu of %zu reconstructed\n", jobs.size() - failed, jobs.size());
+  return failed ? 1 : 0;
+}
+
+}  // namespace
+
+RAFARE_COMMAND(reconstruct, "image + face parsing -> mesh with an exported model bundle", run_reconstruct);

@@ -1,0 +1,222 @@
+// rafare/eval/reconstructor.h and `rafare reconstruct` on a tiny untrained
+// bundle (made as `rafare export` makes one) and an image of a generated
+// 128 px dataset. An untrained net has no clean surface, so this checks the
+// plumbing (loading, input, levels, query counts, files, errors); the
+// coarse-to-fine accuracy is test_grid_evaluator's.
+#include <gtest/gtest.h>
+
+#include <torch/types.h>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+
+#include "rafare/core/config.h"
+#include "rafare/core/rafare_schema.h"
+#include "rafare/data/pair_dataset.h"
+#include "rafare/dataset/generator.h"
+#include "rafare/engine/checkpoint.h"
+#include "rafare/engine/model_bundle.h"
+#include "rafare/eval/grid_evaluator.h"
+#include "rafare/eval/reconstructor.h"
+#include "rafare/geometry/mesh_io.h"
+#include "tests/expect_error.h"
+#include "tests/subprocess.h"
+#include "tests/temp_dir.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+namespace re = rafare::eval;
+using rafare::testing::error_of;
+using rafare::testing::expect_mentions;
+using rafare::testing::run_command;
+using rafare::testing::TempDir;
+
+const char* kTinyYaml =
+    "data: {resolution: 128}\n"
+    "model:\n"
+    "  base: {num_stacks: 1, hg_depth: 1, stem_channels: 8, mid_channels: 16, features: 16, norm_groups: 4,\n"
+    "         mlp: [16, 8, 8, 8]}\n"
+    "  fine: {stem_channels: 8, mid_channels: 16, features: 16, norm_groups: 4, mlp: [16, 8, 8, 8]}\n"
+    "  normals: {resolution: 128, ngf: 4, n_downsample_global: 1, n_blocks_global: 1, n_blocks_local: 1}\n";
+
+// One dataset and one bundle for the whole suite (generation takes seconds).
+struct Fixture {
+  TempDir dir{"rafare_reconstruct"};
+  std::string dataset, bundle, image, parsing, id;
+  Fixture() {
+    rafare::dataset::GeneratorOptions g;
+    g.out = dir.path("data");
+    g.count = 3;
+    g.resolution = 128;
+    g.grid = 32;
+    g.points = 500;
+    g.jobs = 2;
+    g.subdivision = 1;
+    rafare::dataset::make_dataset(g);
+    dataset = g.out;
+    id = rafare::dataset::sample_id(0);
+    image = dataset + "/samples/" + id + "/image.png";
+    parsing = dataset + "/samples/" + id + "/parsing.png";
+
+    const rafare::Config config = rafare::load_config(dir.write("tiny.yaml", kTinyYaml), {}, rafare::rafare_schema());
+    std::map<std::string, std::shared_ptr<torch::nn::Module>> nets;
+    rafare::Checkpoint ck;
+    for (const char* name : {"base", "fine", "normal_front", "normal_back"}) {
+      nets[name] = rafare::default_module_factory(name, config);
+      ck.modules[name] = nets[name].get();
+    }
+    ck.state.stage = "normals";
+    ck.state.config_yaml = config.to_yaml();
+    const std::string ckpt = rafare::CheckpointManager(dir.path("ckpts"), 0).save(ck);
+    bundle = dir.path("bundle");
+    rafare::export_bundle(ckpt, bundle);
+  }
+};
+
+Fixture& fixture() {
+  static Fixture f;
+  return f;
+}
+
+std::string rafare_bin() { return std::string(RAFARE_BINARY_DIR) + "/bin/rafare"; }
+
+TEST(Reconstructor, NetworkInputIsTheLoaders) {
+  Fixture& f = fixture();
+  rafare::PairDataset ds(rafare::PairDatasetOptions(f.dataset, "train").resolution(128).points_per_item(10));
+  size_t index = 0;
+  while (ds.id(index) != f.id && index + 1 < *ds.size()) ++index;
+  if (ds.id(index) != f.id) GTEST_SKIP() << "sample " << f.id << " is not in the train split";
+  const rafare::PairSample s = ds.load(index, 0);
+  const cv::Mat image = cv::imread(f.image, cv::IMREAD_COLOR), parsing = cv::imread(f.parsing, cv::IMREAD_UNCHANGED);
+  EXPECT_TRUE(re::network_input(image, parsing).squeeze(0).equal(s.input));
+  EXPECT_TRUE(re::rgb_input(image).squeeze(0).equal(s.image));
+  EXPECT_TRUE(re::face_mask(parsing).squeeze(0).equal(s.mask));
+}
+
+TEST(Reconstructor, LevelsQueriesAndTimings) {
+  Fixture& f = fixture();
+  re::Reconstructor rec(f.bundle);
+  EXPECT_EQ(rec.input_resolution(), 128);
+  EXPECT_TRUE(rec.has_fine());
+  EXPECT_TRUE(rec.has_normals());
+  const cv::Mat image = cv::imread(f.image, cv::IMREAD_COLOR), parsing = cv::imread(f.parsing, cv::IMREAD_UNCHANGED);
+  re::ReconstructOptions o;
+  o.resolution = 64;
+  o.keep_grid = true;
+  for (bool c2f : {true, false}) {
+    o.coarse_to_fine = c2f;
+    const re::Reconstruction r = rec.reconstruct(image, parsing, o);
+    EXPECT_TRUE(r.used_fine && r.used_normals);
+    EXPECT_EQ(r.dense_queries, 2 * 64 * 64 * 64);
+    if (c2f) {
+      EXPECT_LT(r.base_queries, 64 * 64 * 64);
+    } else {
+      EXPECT_EQ(r.base_queries, 64 * 64 * 64);
+    }
+    EXPECT_GT(r.base_queries, 0);
+    EXPECT_GE(r.timing.total, r.timing.encoders + r.timing.queries);
+    ASSERT_EQ(r.sdf.resolution, 64);
+    // The clean-up: border +0.04, a background corner column +1.
+    EXPECT_FLOAT_EQ(r.sdf.at(32, 32, 0), 0.04f);
+    EXPECT_FLOAT_EQ(r.sdf.at(6, 6, 32), 1.f);
+  }
+  o.use_fine = o.use_normals = false;
+  o.coarse_to_fine = true;
+  const re::Reconstruction r = rec.reconstruct(image, parsing, o);
+  EXPECT_FALSE(r.used_fine || r.used_normals);
+  EXPECT_EQ(r.fine_queries, 0);
+  EXPECT_EQ(r.dense_queries, 64 * 64 * 64);
+  // The tensor form gives the same grid.
+  const at::Tensor rgb = at::from_blob(image.data, {128, 128, 3}, at::kByte).flip({2}).contiguous();
+  const at::Tensor lab = at::from_blob(parsing.data, {128, 128}, at::kByte).clone();
+  EXPECT_EQ(rec.reconstruct(rgb, lab, o).sdf.values, r.sdf.values);
+}
+
+TEST(Reconstructor, BadBundleAndInputAreErrors) {
+  Fixture& f = fixture();
+  expect_mentions(error_of([&] { re::Reconstructor("/nonexistent/bundle"); }), {"/nonexistent/bundle"});
+  TempDir empty("rafare_empty_bundle");
+  empty.write("model.yaml", kTinyYaml);
+  expect_mentions(error_of([&] { re::Reconstructor(empty.root().string()); }), {"base.pth"});
+  re::Reconstructor rec(f.bundle);
+  const cv::Mat small(64, 64, CV_8UC3, cv::Scalar::all(0)), labels(64, 64, CV_8UC1, cv::Scalar::all(0));
+  expect_mentions(error_of([&] { rec.reconstruct(small, labels); }), {"64x64", "128"});
+  const cv::Mat bad(128, 128, CV_8UC1, cv::Scalar::all(40)), image(128, 128, CV_8UC3, cv::Scalar::all(0));
+  expect_mentions(error_of([&] { rec.reconstruct(image, bad); }), {"label 40"});
+}
+
+// With a trained bundle (an untrained net's SDF has no clean surface):
+// RAFARE_TEST_BUNDLE=DIR RAFARE_TEST_IMAGE=I.png RAFARE_TEST_PARSING=P.png
+// [RAFARE_TEST_RESOLUTION=256] compares coarse to fine with dense.
+TEST(Reconstructor, TrainedBundleCoarseToFineMatchesDense) {
+  const char* bundle = std::getenv("RAFARE_TEST_BUNDLE");
+  const char* image_path = std::getenv("RAFARE_TEST_IMAGE");
+  const char* parsing_path = std::getenv("RAFARE_TEST_PARSING");
+  if (!bundle || !image_path || !parsing_path) GTEST_SKIP() << "set RAFARE_TEST_BUNDLE, RAFARE_TEST_IMAGE, RAFARE_TEST_PARSING";
+  const char* res = std::getenv("RAFARE_TEST_RESOLUTION");
+  re::Reconstructor rec(bundle);
+  cv::Mat image = cv::imread(image_path, cv::IMREAD_COLOR), parsing = cv::imread(parsing_path, cv::IMREAD_UNCHANGED);
+  re::ReconstructOptions o;
+  o.resolution = res ? std::atoi(res) : 256;
+  o.coarse_to_fine = false;
+  const re::Reconstruction dense = rec.reconstruct(image, parsing, o);
+  o.coarse_to_fine = true;
+  const re::Reconstruction c2f = rec.reconstruct(image, parsing, o);
+  const double cd = re::chamfer_distance(dense.mesh, c2f.mesh);
+  const double ratio = double(dense.base_queries + dense.fine_queries) / double(c2f.base_queries + c2f.fine_queries);
+  for (const auto* r : {&dense, &c2f})
+    std::printf("%s: %zu faces, queries base %lld fine %lld, encoders %.2f s queries %.2f s compose %.2f s carving "
+                "%.2f s meshing %.2f s total %.2f s\n",
+                r == &dense ? "dense" : "coarse to fine", r->mesh.num_faces(), (long long)r->base_queries,
+                (long long)r->fine_queries, r->timing.encoders, r->timing.queries, r->timing.compose,
+                r->timing.carving, r->timing.meshing, r->timing.total);
+  std::printf("R = %d: chamfer %.3e (half voxel %.3e), %.1fx fewer queries\n", o.resolution, cd, 1.0 / o.resolution,
+              ratio);
+  EXPECT_GT(dense.mesh.num_faces(), 0u);
+  EXPECT_LT(cd, 1.0 / o.resolution);
+  if (o.resolution >= 256) EXPECT_GE(ratio, 15.0);
+}
+
+TEST(ReconstructCli, MissingParsingIsAClearError) {
+  Fixture& f = fixture();
+  int status = 0;
+  const std::string out = run_command(rafare_bin() + " reconstruct --model " + f.bundle + " --image " + f.image +
+                                          " --out " + f.dir.path("x.obj"),
+                                      &status);
+  EXPECT_NE(status, 0) << out;
+  expect_mentions(out, {"--parsing is required", "no face parsing network"});
+  EXPECT_FALSE(fs::exists(f.dir.path("x.obj")));
+}
+
+TEST(ReconstructCli, EndToEndWritesMeshesAndTimings) {
+  Fixture& f = fixture();
+  int status = 0;
+  const std::string mesh = f.dir.path("one.ply");
+  std::string out = run_command(rafare_bin() + " --threads 2 reconstruct --model " + f.bundle + " --image " + f.image +
+                                    " --parsing " + f.parsing + " --out " + mesh + " --resolution 64",
+                                &status);
+  EXPECT_EQ(status, 0) << out;
+  expect_mentions(out, {"encoders", "queries", "carving", "meshing", "fewer"});
+  ASSERT_TRUE(fs::exists(mesh)) << out;
+  rafare::geometry::read_mesh(mesh);
+
+  // --list, one good line and one with a missing image: the good one is written.
+  const std::string list = f.dir.write("jobs.txt", f.image + " " + f.parsing + " " + f.dir.path("a.obj") +
+                                                       "\n# comment\n/nonexistent.png " + f.parsing + " " +
+                                                       f.dir.path("b.obj") + "\n");
+  out = run_command(rafare_bin() + " reconstruct --model " + f.bundle + " --list " + list +
+                        " --resolution 32 --dense --no-normals",
+                    &status);
+  EXPECT_NE(status, 0) << out;
+  expect_mentions(out, {"1 of 2 reconstructed", "/nonexistent.png"});
+  EXPECT_TRUE(fs::exists(f.dir.path("a.obj")));
+  EXPECT_FALSE(fs::exists(f.dir.path("b.obj")));
+}
+
+}  // namespace
