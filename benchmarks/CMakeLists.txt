@@ -1,7 +1,15 @@
 # Benchmark programs; tools/bench.sh runs them beside their references and
 # README.md records the numbers.
 file(GLOB bench_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp)
+# Benchmarks of the torch layers (built only with RAFARE_WITH_TORCH).
+set(bench_torch bench_train_step)
 foreach(src ${bench_srcs})
   get_filename_component(name ${src} NAME_WE)
-  rafare_program(${name} SOURCES ${src} LIBS rafare_dataset)
+  if(name IN_LIST bench_torch)
+    if(RAFARE_WITH_TORCH)
+      rafare_program(${name} SOURCES ${src} LIBS rafare_models rafare_data)
+    endif()
+  else()
+    rafare_program(${name} SOURCES ${src} LIBS rafare_dataset)
+  endif()
 endforeach()
