@@ -4,10 +4,6 @@
 # Layers point one way: core <- geometry <- render <- face <- dataset <- data (torch).
 function(rafare_layer name dir)
   file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*.cpp)
-  if(NOT srcs)
-    # A layer whose sources are still to come builds as an empty library.
-    set(srcs ${PROJECT_SOURCE_DIR}/cmake/empty.cpp)
-  endif()
   add_library(${name} STATIC ${srcs})
   target_include_directories(${name} PUBLIC ${PROJECT_SOURCE_DIR})
   target_link_libraries(${name} PUBLIC ${ARGN})

@@ -2,7 +2,6 @@
 
 #include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
@@ -22,6 +21,7 @@
 #include "rafare/geometry/box_filter.h"
 #include "rafare/geometry/mesh_io.h"
 #include "rafare/geometry/signed_distance.h"
+#include "rafare/render/image_io.h"
 #include "rafare/render/pose.h"
 #include "rafare/render/renderer.h"
 
@@ -58,15 +58,6 @@ uint64_t mix_seed(uint64_t seed, uint64_t i) {
   z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
   z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
   return z ^ (z >> 31);
-}
-
-void write_png(const std::string& path, const cv::Mat& img) {
-  write_atomically(path, [&](const std::string& tmp) {
-    // OpenCV picks the codec by extension, so the temporary name keeps ".png".
-    const std::string tmp_png = tmp + ".png";
-    if (!cv::imwrite(tmp_png, img)) throw Error("cannot write PNG '" + tmp_png + "'");
-    fs::rename(tmp_png, tmp);
-  });
 }
 
 cv::Mat background(Random& rng, int size) {
@@ -208,10 +199,10 @@ void make_sample(const GeneratorOptions& o, const face::MorphableModel& model, i
   ro.background_image = background(rng, o.resolution);
   const render::RenderOutputs out = render::render(mesh, render::OrthographicCamera(o.resolution, o.resolution), ro);
   times->render += watch.lap();
-  write_png((dir / "image.png").string(), out.rgb);
-  write_png((dir / "parsing.png").string(), out.labels);
-  write_png((dir / "normal_front.png").string(), out.normal_front);
-  write_png((dir / "normal_back.png").string(), out.normal_back);
+  render::write_png((dir / "image.png").string(), out.rgb);
+  render::write_png((dir / "parsing.png").string(), out.labels);
+  render::write_png((dir / "normal_front.png").string(), out.normal_front);
+  render::write_png((dir / "normal_back.png").string(), out.normal_back);
 
   times->write_images += watch.lap();
   // Ground truth: mesh and SDF samples of the band.

@@ -10,6 +10,7 @@
 #include "rafare/core/atomic_file.h"
 #include "rafare/core/error.h"
 #include "rafare/core/npy.h"
+#include "rafare/render/image_io.h"
 #include "rafare/render/rasterizer.h"
 
 namespace rafare::render {
@@ -115,18 +116,6 @@ RenderOutputs render(const geometry::TriangleMesh& mesh, const Camera& camera, c
   }
   return out;
 }
-
-namespace {
-
-void write_png(const std::string& path, const cv::Mat& image) {
-  std::vector<uchar> buf;
-  if (image.empty() || !cv::imencode(".png", image, buf))
-    throw Error("cannot encode '" + path + "' as PNG (image " + std::to_string(image.cols) + "x" +
-                std::to_string(image.rows) + ", type " + std::to_string(image.type()) + ")");
-  write_file_atomically(path, std::string(buf.begin(), buf.end()));
-}
-
-}  // namespace
 
 void write_render_outputs(const RenderOutputs& o, const std::string& dir) {
   std::error_code ec;
