@@ -15,6 +15,7 @@
 #include "rafare/core/error.h"
 #include "rafare/eval/reconstructor.h"
 #include "rafare/geometry/mesh_io.h"
+#include "rafare/render/image_resize.h"
 
 namespace {
 
@@ -31,13 +32,11 @@ void check_out(const std::string& out, const std::string& where) {
 
 // A non-square image is centre-cropped to its shorter side (the face is
 // expected in the middle, as the paper's crops), then resized to the model's
-// input size: area averages for the image, nearest for the labels.
+// input size in the cube frame's pixel convention, as the training loader does.
 cv::Mat to_model_size(const cv::Mat& m, int size, bool labels) {
-  const int s = std::min(m.rows, m.cols);
-  cv::Mat sq = m(cv::Rect((m.cols - s) / 2, (m.rows - s) / 2, s, s)), out;
-  if (s == size) return sq.clone();
-  cv::resize(sq, out, cv::Size(size, size), 0, 0, labels ? cv::INTER_NEAREST : (s > size ? cv::INTER_AREA : cv::INTER_LINEAR));
-  return out;
+  return rafare::render::resize_square(rafare::render::center_square(m), size,
+                                       labels ? rafare::render::ResizeMode::kLabels
+                                              : rafare::render::ResizeMode::kImage);
 }
 
 struct Job {

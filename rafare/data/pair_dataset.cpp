@@ -15,6 +15,7 @@
 #include "rafare/core/error.h"
 #include "rafare/core/npy.h"
 #include "rafare/core/random.h"
+#include "rafare/render/image_resize.h"
 
 namespace fs = std::filesystem;
 
@@ -54,8 +55,8 @@ const char* depth_name(int depth) {
   }
 }
 
-// Decodes an 8-bit PNG with `channels` channels of size res x res.
-cv::Mat read_png(const std::string& path, int channels, int64_t res) {
+// Decodes a square 8-bit PNG with `channels` channels, resized to res x res.
+cv::Mat read_png(const std::string& path, int channels, int64_t res, render::ResizeMode mode) {
   if (!fs::is_regular_file(path)) throw Error(path + ": missing file");
   cv::Mat m;
   try {
@@ -69,10 +70,13 @@ cv::Mat read_png(const std::string& path, int channels, int64_t res) {
   if (m.channels() != channels)
     throw Error(path + ": PNG has " + std::to_string(m.channels()) + " channel(s), expected " +
                 std::to_string(channels));
-  if (m.cols != res || m.rows != res)
+  if (m.cols != m.rows)
     throw Error(path + ": image is " + std::to_string(m.cols) + "x" + std::to_string(m.rows) +
-                " (W x H), expected " + std::to_string(res) + "x" + std::to_string(res) +
-                " (the dataset resolution option)");
+                " (W x H), expected a square image");
+  if (m.cols < 2) throw Error(path + ": image is " + std::to_string(m.cols) + "x" + std::to_string(m.rows) +
+                              ", expected at least 2x2");
+  // Other resolutions are resized in the cube frame's pixel convention (render/image_resize.h).
+  if (m.cols != res) m = render::resize_square(m, static_cast<int>(res), mode);
   return m;
 }
 
@@ -92,16 +96,16 @@ void check_meta(const std::string& path, const std::string& id) {
 
 RawSample load_raw(const std::string& dir, const std::string& id, int64_t res) {
   RawSample s;
-  s.image = read_png(join(dir, "image.png"), 3, res);
+  s.image = read_png(join(dir, "image.png"), 3, res, render::ResizeMode::kImage);
   const std::string parsing_path = join(dir, "parsing.png");
-  s.parsing = read_png(parsing_path, 1, res);
+  s.parsing = read_png(parsing_path, 1, res, render::ResizeMode::kLabels);
   double lo = 0, hi = 0;
   cv::minMaxLoc(s.parsing, &lo, &hi);
   if (hi >= kNumLabels)
     throw Error(parsing_path + ": label " + std::to_string(static_cast<int>(hi)) +
                 " found, expected CelebAMask-HQ labels 0..18");
-  s.normal_front = read_png(join(dir, "normal_front.png"), 3, res);
-  s.normal_back = read_png(join(dir, "normal_back.png"), 3, res);
+  s.normal_front = read_png(join(dir, "normal_front.png"), 3, res, render::ResizeMode::kImage);
+  s.normal_back = read_png(join(dir, "normal_back.png"), 3, res, render::ResizeMode::kImage);
 
   const std::string npy = join(dir, "sdf_samples.npy");
   if (!fs::is_regular_file(npy)) throw Error(npy + ": missing file");
@@ -156,9 +160,7 @@ void check_dataset_yaml(const PairDatasetOptions& o) {
     } catch (const YAML::Exception&) {
       throw Error(path + ": resolution is '" + r.as<std::string>("?") + "', expected an integer");
     }
-    if (res != o.resolution())
-      throw Error(path + ": resolution is " + std::to_string(res) + ", expected " +
-                  std::to_string(o.resolution()) + " (the dataset resolution option)");
+    if (res < 2) throw Error(path + ": resolution is " + std::to_string(res) + ", expected >= 2");
   }
 }
 

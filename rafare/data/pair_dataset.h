@@ -31,8 +31,9 @@ struct PairDatasetOptions {
   TORCH_ARG(std::string, root);
   // Split name: reads splits/<split>.txt ("train", "val", "test").
   TORCH_ARG(std::string, split) = "train";
-  // Expected image size (square, pixels); every PNG must be exactly this size and
-  // dataset.yaml's `resolution`, if present, must equal it.
+  // Input size (square, pixels). Square PNGs of another size are resized to it
+  // in the cube frame's pixel convention (render/image_resize.h): bilinear with
+  // an anti-alias prefilter for image and normals, nearest for the parsing.
   TORCH_ARG(int64_t, resolution) = 512;
   // Query points per item, drawn with replacement from sdf_samples.npy.
   TORCH_ARG(int64_t, points_per_item) = 5000;

@@ -247,6 +247,38 @@ TEST_F(PairDatasetTest, InputIsMaskedRgbPlusSemanticGroup) {
   EXPECT_FLOAT_EQ(kLabelGroup[2] * 20.f / 255.f, 0.f);  // nose is group 0
 }
 
+// A dataset at 64 px read at 32 px: every map is resized in the cube frame's
+// pixel convention, so pixel k of the small image sits where source position
+// k * 63 / 31 does (both borders at x = -1 and +1).
+TEST_F(PairDatasetTest, OtherResolutionsAreResizedInTheCubeFrame) {
+  write_dataset(root_, make_ids(2));
+  constexpr int kSmall = 32;
+  PairSample s = PairDataset(opts().resolution(kSmall)).get(0);
+  ASSERT_EQ(s.image.sizes().vec(), (std::vector<int64_t>{3, kSmall, kSmall}));
+  ASSERT_EQ(s.parsing.sizes().vec(), (std::vector<int64_t>{kSmall, kSmall}));
+  ASSERT_EQ(s.normal_front.sizes().vec(), (std::vector<int64_t>{3, kSmall, kSmall}));
+  auto lbl = s.parsing.accessor<int64_t, 2>();
+  auto im = s.image.accessor<float, 3>();
+  const double f = static_cast<double>(kRes - 1) / (kSmall - 1);
+  double worst = 0;
+  for (int r = 0; r < kSmall; ++r)
+    for (int c = 0; c < kSmall; ++c) {
+      // Nearest for labels: exactly the source label at the rounded position.
+      const int sr = static_cast<int>(std::lround(r * f)), sc = static_cast<int>(std::lround(c * f));
+      ASSERT_EQ(lbl[r][c], label_at(px_to_x(sc), px_to_y(sr))) << r << "," << c;
+      // The colour is linear in (x, y): the resized image keeps it away from the border.
+      if (r < 2 || c < 2 || r >= kSmall - 2 || c >= kSmall - 2) continue;
+      const double x = 2.0 * c / (kSmall - 1) - 1, y = 1 - 2.0 * r / (kSmall - 1);
+      worst = std::max(worst, std::abs((im[0][r][c] + 1) * 127.5 - (128 + 100 * x)));
+      worst = std::max(worst, std::abs((im[1][r][c] + 1) * 127.5 - (128 + 100 * y)));
+    }
+  EXPECT_LT(worst, 1.01);  // 8-bit rounding of source and result
+  // The points and SDF are in the cube frame and do not change.
+  PairSample big = PairDataset(opts()).get(0);
+  EXPECT_TRUE(torch::equal(s.points, big.points));
+  EXPECT_TRUE(torch::equal(s.sdf, big.sdf));
+}
+
 TEST_F(PairDatasetTest, NormalMapsDecodeAndBackgroundIsZero) {
   write_dataset(root_, make_ids(1));
   PairSample s = PairDataset(opts()).get(0);
@@ -575,7 +607,7 @@ TEST_F(PairDatasetTest, ErrorsNameTheFileAndWhatWasWrong) {
   // Wrong image size.
   cv::imwrite(sample_file(id, "normal_back.png"), cv::Mat(32, 48, CV_8UC3, cv::Scalar::all(0)));
   msg = error_of(load);
-  EXPECT_NE(msg.find(sample_file(id, "normal_back.png") + ": image is 48x32 (W x H), expected 64x64"),
+  EXPECT_NE(msg.find(sample_file(id, "normal_back.png") + ": image is 48x32 (W x H), expected a square image"),
             std::string::npos)
       << msg;
   write_sample(root_, id, 1);
@@ -619,10 +651,13 @@ TEST_F(PairDatasetTest, ErrorsNameTheFileAndWhatWasWrong) {
   write_sample(root_, id, 1);
   EXPECT_NO_THROW(load());
 
-  // Dataset-level: resolution mismatch, split file, duplicate and unknown ids, options.
-  msg = error_of([&] { PairDataset ds(opts().resolution(128)); });
-  EXPECT_NE(msg.find((root_ / "dataset.yaml").string() + ": resolution is 64, expected 128"), std::string::npos)
+  // Dataset-level: resolution, split file, duplicate and unknown ids, options.
+  write_text(root_ / "dataset.yaml", "resolution: one\n");
+  msg = error_of([&] { PairDataset ds(opts()); });
+  EXPECT_NE(msg.find((root_ / "dataset.yaml").string() + ": resolution is 'one', expected an integer"),
+            std::string::npos)
       << msg;
+  write_dataset(root_, ids);
   msg = error_of([&] { PairDataset ds(opts().split("holdout")); });
   EXPECT_NE(msg.find((root_ / "splits" / "holdout.txt").string() + ": split file not found"), std::string::npos)
       << msg;
@@ -647,7 +682,7 @@ TEST_F(PairDatasetTest, SkipBadSamplesDropsAndReportsThem) {
   write_text(sample_file(ids[2], "parsing.png"), "garbage");                         // corrupt
   write_npy<float>(sample_file(ids[3], "sdf_samples.npy"), std::vector<float>(8, 0.f), {2, 4});  // shape
   write_npy<double>(sample_file(ids[4], "sdf_samples.npy"), std::vector<double>(10, 0.0), {2, 5});  // dtype
-  cv::imwrite(sample_file(ids[6], "image.png"), cv::Mat(32, 32, CV_8UC3, cv::Scalar::all(9)));    // size
+  cv::imwrite(sample_file(ids[6], "image.png"), cv::Mat(32, 48, CV_8UC3, cv::Scalar::all(9)));    // not square
 
   // Without skipping, construction only sees the missing file.
   EXPECT_NE(error_of([&] { PairDataset ds(opts()); }).find("image.png: missing file"), std::string::npos);
@@ -663,7 +698,7 @@ TEST_F(PairDatasetTest, SkipBadSamplesDropsAndReportsThem) {
       {ids[2], "parsing.png: cannot decode"},
       {ids[3], "NPY shape is [2, 4], expected [N, 5]"},
       {ids[4], "NPY dtype is '<f8', expected '<f4'"},
-      {ids[6], "image.png: image is 32x32 (W x H), expected 64x64"}};
+      {ids[6], "image.png: image is 48x32 (W x H), expected a square image"}};
   for (size_t i = 0; i < want.size(); ++i) {
     EXPECT_EQ(sk[i].id, want[i].first);
     EXPECT_NE(sk[i].reason.find(want[i].second), std::string::npos) << sk[i].reason;
