@@ -14,8 +14,10 @@ file(CONFIGURE OUTPUT ${template_cpp} CONTENT
   @ONLY)
 target_sources(rafare_face PRIVATE ${template_cpp})
 rafare_layer(rafare_dataset dataset rafare_face)
+# benchmark: the FaceScape evaluation protocol and its tables (no torch).
+rafare_layer(rafare_benchmark benchmark rafare_dataset)
 
-set(cli_libs rafare_dataset)
+set(cli_libs rafare_dataset rafare_benchmark)
 if(RAFARE_WITH_TORCH)
   rafare_layer(rafare_data data rafare_dataset ${TORCH_LIBRARIES})
   target_precompile_headers(rafare_data PRIVATE ${PROJECT_SOURCE_DIR}/rafare/core/torch_pch.h)

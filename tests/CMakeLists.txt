@@ -25,6 +25,7 @@ rafare_tests(geometry rafare_geometry)
 rafare_tests(render rafare_render)
 rafare_tests(face rafare_face)
 rafare_tests(dataset rafare_dataset)
+rafare_tests(benchmark rafare_benchmark)
 # tests/cli runs the built `rafare` program.
 rafare_tests(cli rafare_geometry)
 if(RAFARE_WITH_TORCH)

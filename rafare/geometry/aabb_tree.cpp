@@ -477,6 +477,73 @@ double AabbTree::winding_number(const Eigen::Vector3d& p, double beta) const {
   return omega / (4 * kPi);
 }
 
+RayHit AabbTree::last_ray_hit(const Eigen::Vector3d& origin, const Eigen::Vector3d& direction) const {
+  RayHit best;
+  if (nodes_.empty()) return best;
+  // Slab test with the reciprocal direction; an axis-parallel ray gets +-inf,
+  // which the min/max below handle (0 * inf cannot occur: the origin term is
+  // subtracted before the multiply).
+  const Eigen::Vector3d inv = direction.cwiseInverse();
+  auto box_exit = [&](const Node& n, double* t_exit) {
+    double t0 = 0, t1 = std::numeric_limits<double>::infinity();
+    for (int a = 0; a < 3; ++a) {
+      double lo = (n.lo[a] - origin[a]) * inv[a], hi = (n.hi[a] - origin[a]) * inv[a];
+      if (std::isnan(lo) || std::isnan(hi)) {  // parallel to this slab and on its boundary plane
+        if (origin[a] < n.lo[a] || origin[a] > n.hi[a]) return false;
+        continue;
+      }
+      if (lo > hi) std::swap(lo, hi);
+      t0 = std::max(t0, lo);
+      t1 = std::min(t1, hi);
+    }
+    *t_exit = t1;
+    // A small slack keeps rays that graze a box face inside it.
+    return t0 <= t1 * (1 + 1e-12) + 1e-12;
+  };
+  int stack[128];
+  int top = 0;
+  stack[top++] = 0;
+  while (top > 0) {
+    const int id = stack[--top];
+    const Node& n = nodes_[id];
+    double t_exit = 0;
+    if (!box_exit(n, &t_exit)) continue;
+    // Every crossing in this box has t <= t_exit: skip it if that cannot beat the best.
+    if (best.triangle >= 0 && t_exit * (1 + 1e-9) + 1e-12 < best.t) continue;
+    if (n.count == 0) {
+      stack[top++] = id + 1;
+      stack[top++] = n.first;
+      continue;
+    }
+    for (int s = n.first; s < n.first + n.count; ++s) {
+      const Eigen::Vector3d& a = corners_[3 * s];
+      const Eigen::Vector3d e1 = corners_[3 * s + 1] - a, e2 = corners_[3 * s + 2] - a;
+      const Eigen::Vector3d pv = direction.cross(e2);
+      const double det = e1.dot(pv);
+      if (det == 0) continue;  // parallel or degenerate
+      const double inv_det = 1.0 / det;
+      const Eigen::Vector3d tv = origin - a;
+      // A small barycentric slack: a ray through a shared edge or corner must
+      // not slip between its triangles through rounding (a closed mesh is hit).
+      constexpr double kEdgeSlack = 1e-9;
+      const double u = tv.dot(pv) * inv_det;
+      if (u < -kEdgeSlack || u > 1 + kEdgeSlack) continue;
+      const Eigen::Vector3d qv = tv.cross(e1);
+      const double v = direction.dot(qv) * inv_det;
+      if (v < -kEdgeSlack || u + v > 1 + kEdgeSlack) continue;
+      const double t = e2.dot(qv) * inv_det;
+      if (t < 0) continue;
+      const int tri = tri_id_[s];
+      if (best.triangle < 0 || t > best.t || (t == best.t && tri < best.triangle)) {
+        best.t = t;
+        best.triangle = tri;
+      }
+    }
+  }
+  if (best.triangle >= 0) best.point = origin + best.t * direction;
+  return best;
+}
+
 Eigen::Vector3d AabbTree::lower() const { return {nodes_[0].lo[0], nodes_[0].lo[1], nodes_[0].lo[2]}; }
 Eigen::Vector3d AabbTree::upper() const { return {nodes_[0].hi[0], nodes_[0].hi[1], nodes_[0].hi[2]}; }
 

@@ -36,6 +36,13 @@ struct ClosestHit {
 ClosestHit closest_point_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
                                      const Eigen::Vector3d& b, const Eigen::Vector3d& c);
 
+// A ray's crossing of a triangle: origin + t * direction.
+struct RayHit {
+  double t = -1;      // ray parameter (>= 0 when hit); a distance when the direction is a unit vector
+  int triangle = -1;  // index into mesh.faces; -1 when the ray hits nothing
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();
+};
+
 class AabbTree {
  public:
   // Copies the triangles into flat arrays in tree order; `mesh` may die after.
@@ -75,6 +82,13 @@ class AabbTree {
   // normal dipole (Barill et al. 2018, first order; error ~ 1/beta^2 of their
   // share); nearer triangles use exact solid angles (Van Oosterom-Strackee).
   double winding_number(const Eigen::Vector3d& p, double beta = 2.0) const;
+
+  // The crossing with the largest t >= 0 of the ray origin + t * direction
+  // (direction need not be unit), over both faces of every triangle
+  // (Moller-Trumbore; edges and corners count as inside, with a 1e-9
+  // barycentric slack, so a ray through a shared edge never slips through). Ties in t go to the lowest triangle index. The
+  // FaceScape cylindrical unwrap keeps this last hit (FACTS.md 2).
+  RayHit last_ray_hit(const Eigen::Vector3d& origin, const Eigen::Vector3d& direction) const;
 
   size_t num_triangles() const { return tri_id_.size(); }
   size_t num_nodes() const { return nodes_.size(); }

@@ -196,5 +196,61 @@ TEST(AabbTree, RejectsEmptyMeshes) {
   EXPECT_THROW(AabbTree{m}, Error);
 }
 
+
+// Rays from inside a sphere leave through exactly one crossing at the radius;
+// from outside, the last of the two crossings is the far side.
+TEST(AabbTree, LastRayHitOfASphere) {
+  const TriangleMesh sphere = test_shapes::geodesic_sphere(16, 2.0);
+  const AabbTree tree(sphere);
+  std::mt19937 rng(3);
+  std::normal_distribution<double> g;
+  for (int k = 0; k < 200; ++k) {
+    Eigen::Vector3d dir(g(rng), g(rng), g(rng));
+    dir.normalize();
+    const RayHit h = tree.last_ray_hit(Eigen::Vector3d::Zero(), dir);
+    ASSERT_GE(h.triangle, 0);
+    EXPECT_NEAR(h.t, 2.0, 2.0 * (1 - std::cos(0.12)));  // the polygonal sphere lies within a small sag of r
+    EXPECT_TRUE(h.point.isApprox(h.t * dir, 1e-12));
+    // The hit triangle really contains the point: its plane passes through it.
+    const auto& f = sphere.faces[h.triangle];
+    const Eigen::Vector3d a = sphere.vertices[f[0]], b = sphere.vertices[f[1]], c = sphere.vertices[f[2]];
+    EXPECT_NEAR((b - a).cross(c - a).normalized().dot(h.point - a), 0.0, 1e-9);
+  }
+  // From outside along -x: enters near x = +2, leaves near x = -2; the last hit is the far one.
+  const RayHit far = tree.last_ray_hit(Eigen::Vector3d(5, 0.01, 0.02), Eigen::Vector3d(-1, 0, 0));
+  ASSERT_GE(far.triangle, 0);
+  EXPECT_NEAR(far.point.x(), -2.0, 0.02);
+  // Pointing away, and a miss beside the sphere.
+  EXPECT_EQ(tree.last_ray_hit(Eigen::Vector3d(5, 0, 0), Eigen::Vector3d(1, 0, 0)).triangle, -1);
+  EXPECT_EQ(tree.last_ray_hit(Eigen::Vector3d(5, 3, 0), Eigen::Vector3d(-1, 0, 0)).triangle, -1);
+  // A non-unit direction scales t, not the point.
+  const RayHit half = tree.last_ray_hit(Eigen::Vector3d::Zero(), Eigen::Vector3d(0, 0, 0.5));
+  EXPECT_NEAR(half.point.z(), 2.0, 0.01);
+  EXPECT_NEAR(half.t, 4.0, 0.02);
+}
+
+// Axis-parallel rays (infinite reciprocal direction components) and rays
+// through shared edges of a flat grid still hit.
+TEST(AabbTree, LastRayHitAxisParallelAndThroughEdges) {
+  TriangleMesh plane;
+  const int n = 4;
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i) plane.vertices.emplace_back(i, j, 1.0);
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      const int a = j * (n + 1) + i;
+      plane.faces.emplace_back(a, a + 1, a + n + 2);
+      plane.faces.emplace_back(a, a + n + 2, a + n + 1);
+    }
+  const AabbTree tree(plane);
+  for (double x : {0.5, 1.0, 2.0, 2.5, 3.75})
+    for (double y : {0.25, 1.0, 2.0, 3.5}) {
+      const RayHit h = tree.last_ray_hit(Eigen::Vector3d(x, y, -1), Eigen::Vector3d(0, 0, 1));
+      ASSERT_GE(h.triangle, 0) << x << "," << y;
+      EXPECT_DOUBLE_EQ(h.t, 2.0);
+    }
+  EXPECT_EQ(tree.last_ray_hit(Eigen::Vector3d(5.5, 1, -1), Eigen::Vector3d(0, 0, 1)).triangle, -1);
+}
+
 }  // namespace
 }  // namespace rafare::geometry
