@@ -27,7 +27,7 @@ rafare_tests(face rafare_face)
 rafare_tests(dataset rafare_dataset)
 rafare_tests(benchmark rafare_benchmark)
 # tests/cli runs the built `rafare` program.
-rafare_tests(cli rafare_geometry)
+rafare_tests(cli rafare_render)
 if(RAFARE_WITH_TORCH)
   rafare_tests(data rafare_data)
   rafare_tests(nn rafare_nn)

@@ -130,7 +130,7 @@ std::string results_csv(const std::vector<ImageResult>& results, const TableLayo
   std::ostringstream o;
   o << "method,id,bin,yaw,success,cd_mm,mne_rad,cr_percent,common_cells,gt_cells,depth_offset,note\n";
   for (const ImageResult& r : results) {
-    const std::string bin = r.bin >= 0 && r.bin < static_cast<int>(layout.bins.size()) ? layout.bins[r.bin] : "?";
+    const std::string bin = r.bin >= 0 && r.bin < static_cast<int>(layout.bins.size()) ? layout.bins[r.bin] : "-";
     o << csv_field(r.method) << ',' << csv_field(r.id) << ',' << csv_field(bin) << ',' << fmt("%.2f", r.yaw) << ','
       << (r.success ? 1 : 0) << ',' << fmt("%.4f", r.cd) << ',' << fmt("%.5f", r.mne) << ','
       << fmt("%.3f", 100 * r.cr) << ',' << r.common_cells << ',' << r.gt_cells << ','

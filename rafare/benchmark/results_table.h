@@ -48,7 +48,7 @@ struct SummaryRow {
 std::vector<SummaryRow> summarize(const std::vector<ImageResult>& results, const TableLayout& layout);
 
 // Per-image CSV (header: method,id,bin,yaw,success,cd_mm,mne_rad,cr_percent,
-// common_cells,gt_cells,depth_offset,note).
+// common_cells,gt_cells,depth_offset,note); a bin outside the layout prints "-".
 std::string results_csv(const std::vector<ImageResult>& results, const TableLayout& layout);
 // The summary as CSV, Markdown and LaTeX (booktabs); bins without images show "-".
 std::string summary_csv(const std::vector<SummaryRow>& rows, const TableLayout& layout);

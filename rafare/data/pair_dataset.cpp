@@ -15,6 +15,7 @@
 #include "rafare/core/error.h"
 #include "rafare/core/npy.h"
 #include "rafare/core/random.h"
+#include "rafare/dataset/split_file.h"
 #include "rafare/render/image_resize.h"
 
 namespace fs = std::filesystem;
@@ -124,13 +125,6 @@ RawSample load_raw(const std::string& dir, const std::string& id, int64_t res) {
   return s;
 }
 
-std::string trim(const std::string& s) {
-  const char* ws = " \t\r\n";
-  const size_t b = s.find_first_not_of(ws);
-  if (b == std::string::npos) return "";
-  return s.substr(b, s.find_last_not_of(ws) - b + 1);
-}
-
 void validate(const PairDatasetOptions& o) {
   if (o.root().empty()) throw Error("PairDatasetOptions::root is empty, expected a dataset directory");
   if (o.split().empty()) throw Error("PairDatasetOptions::split is empty, expected e.g. \"train\"");
@@ -164,27 +158,6 @@ void check_dataset_yaml(const PairDatasetOptions& o) {
   }
 }
 
-std::vector<std::string> read_split(const std::string& path) {
-  std::ifstream in(path);
-  if (!fs::is_regular_file(path) || !in) throw Error(path + ": split file not found");
-  std::vector<std::string> ids;
-  std::map<std::string, size_t> line_of;
-  std::string line;
-  for (size_t no = 1; std::getline(in, line); ++no) {
-    const std::string id = trim(line);
-    if (id.empty() || id[0] == '#') continue;
-    if (id.find('/') != std::string::npos || id == "." || id == "..")
-      throw Error(path + ": line " + std::to_string(no) + ": '" + id +
-                  "' is not a sample folder name");
-    const auto [it, fresh] = line_of.emplace(id, no);
-    if (!fresh)
-      throw Error(path + ": line " + std::to_string(no) + ": duplicate id '" + id + "' (first on line " +
-                  std::to_string(it->second) + ")");
-    ids.push_back(id);
-  }
-  return ids;
-}
-
 // Cheap check at construction: folder and files exist. "" when fine.
 std::string missing_file(const std::string& dir) {
   if (!fs::is_directory(dir)) return dir + ": sample folder not found";
@@ -207,7 +180,7 @@ PairDataset::PairDataset(PairDatasetOptions options)
   if (!fs::is_directory(options.root())) throw Error(options.root() + ": dataset directory not found");
   check_dataset_yaml(options);
   const std::string split_path = join(join(options.root(), "splits"), options.split() + ".txt");
-  const std::vector<std::string> all = read_split(split_path);
+  const std::vector<std::string> all = dataset::read_split_file(split_path);
 
   auto index = std::make_shared<Index>();
   index->options = options;

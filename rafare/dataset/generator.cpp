@@ -16,6 +16,7 @@
 #include "rafare/core/atomic_file.h"
 #include "rafare/core/error.h"
 #include "rafare/core/npy.h"
+#include "rafare/dataset/sample_pose.h"
 #include "rafare/face/face_texture.h"
 #include "rafare/face/morphable_model.h"
 #include "rafare/geometry/box_filter.h"
@@ -166,11 +167,11 @@ void make_sample(const GeneratorOptions& o, const face::MorphableModel& model, i
   // whole head stays inside the cube, away from the grid border.
   const double radius_mm = 10.0 * radius;
   const double mm_per_unit = std::max(rng.uniform(118.0, 135.0), radius_mm / (0.97 - offset.norm()));
-  for (auto& v : mesh.vertices) {
-    v = R * (v - centre) * (10.0 / mm_per_unit);
-    v.x() += offset.x();
-    v.y() += offset.y();
-  }
+  SamplePose pose;
+  pose.rotation = R;
+  pose.mm_per_unit = mm_per_unit;
+  pose.head_center = Eigen::Vector3d(offset.x(), offset.y(), 0.0);
+  place_head(&mesh, pose);
   meta["yaw"] = yaw;
   meta["pitch"] = pitch;
   meta["roll"] = roll;
@@ -212,6 +213,8 @@ void make_sample(const GeneratorOptions& o, const face::MorphableModel& model, i
     if (!v.allFinite() || v.cwiseAbs().maxCoeff() >= 1.0)
       throw Error("internal: sample " + sample_id(index) + " has a vertex outside the cube or not finite");
   geometry::write_obj((dir / "mesh.obj").string(), mesh);
+  write_npy<uint8_t>((dir / "mesh_labels.npy").string(), mesh.face_labels,
+                     {static_cast<int64_t>(mesh.face_labels.size())});
   times->write_mesh += watch.lap();
   const geometry::SignedDistance sdf(mesh);
   const geometry::BandSamples band = sdf.narrow_band(o.grid, o.band);

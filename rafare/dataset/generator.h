@@ -27,7 +27,8 @@ struct GeneratorOptions {
   bool overwrite = false;
 };
 
-constexpr int kGeneratorVersion = 1;
+// 2: mesh_labels.npy (the ground truth's per-face labels, for the evaluation).
+constexpr int kGeneratorVersion = 2;
 
 // The id of sample i: zero-padded to six digits.
 std::string sample_id(int i);

@@ -8,6 +8,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <sstream>
 
 #include "rafare/core/npy.h"
 #include "rafare/geometry/grid.h"
@@ -142,5 +144,152 @@ TEST(Cli, RenderWritesEveryMap) {
   ASSERT_EQ(r.status, 0) << r.output;
   for (const char* f : {"image.png", "depth.npy", "normal_front.png", "normal_back.png", "parsing.png", "mask.png"})
     EXPECT_TRUE(fs::exists(d / "out" / f)) << f;
+  fs::remove_all(d);
+}
+
+namespace {
+
+// A small geodesic-ish sphere (an octahedron subdivided and projected), radius r.
+geometry::TriangleMesh small_sphere(double r, const Eigen::Vector3d& c = Eigen::Vector3d::Zero()) {
+  geometry::TriangleMesh m;
+  const int n = 12;  // UV sphere: n stacks, 2n slices
+  for (int i = 0; i <= n; ++i)
+    for (int j = 0; j < 2 * n; ++j) {
+      const double th = M_PI * i / n, ph = M_PI * j / n;
+      m.vertices.emplace_back(c + r * Eigen::Vector3d(std::sin(th) * std::sin(ph), std::cos(th),
+                                                      std::sin(th) * std::cos(ph)));
+    }
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < 2 * n; ++j) {
+      const int a = i * 2 * n + j, b = i * 2 * n + (j + 1) % (2 * n), cc = a + 2 * n, d = b + 2 * n;
+      if (i > 0) m.faces.emplace_back(a, cc, b);
+      if (i < n - 1) m.faces.emplace_back(b, cc, d);
+    }
+  return geometry::remove_unreferenced_vertices(m);
+}
+
+std::string read_text(const fs::path& p) {
+  std::ifstream f(p);
+  return std::string(std::istreambuf_iterator<char>(f), {});
+}
+
+}  // namespace
+
+// The embedded layout with predicted meshes: a perfect one, one moved in depth
+// (the alignment removes it), a missing one and an unreadable one.
+TEST(Cli, EvaluateADatasetSplitFromPredictedMeshes) {
+  const fs::path d = temp("evaluate");
+  auto r = run("make-dataset --out " + (d / "ds").string() +
+               " --count 4 --resolution 64 --grid 64 --points 1000 --seed 3 --jobs 2");
+  ASSERT_EQ(r.status, 0) << r.output;
+  std::string all;
+  for (int i = 0; i < 4; ++i) all += "00000" + std::to_string(i) + "\n";
+  std::ofstream(d / "ds" / "splits" / "all.txt") << all;
+  fs::create_directories(d / "pred");
+  fs::copy_file(d / "ds" / "samples" / "000000" / "mesh.obj", d / "pred" / "000000.obj");
+  geometry::TriangleMesh moved = geometry::read_obj((d / "ds" / "samples" / "000001" / "mesh.obj").string());
+  for (auto& v : moved.vertices) v.z() -= 0.05;
+  geometry::write_ply((d / "pred" / "000001.ply").string(), moved);
+  std::ofstream(d / "pred" / "000003.obj") << "v 1 2\nf 1 2 9\n";
+  r = run("evaluate --dataset " + (d / "ds").string() + " --split all --pred " + (d / "pred").string() +
+          " --method mine --out " + (d / "eval").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  const std::string csv = read_text(d / "eval" / "results.csv");
+  // Perfect and depth-shifted predictions: CD 0 (to float), CR 100.
+  EXPECT_NE(csv.find("mine,000000,"), std::string::npos) << csv;
+  std::istringstream lines(csv);
+  std::string line;
+  int perfect = 0, failed = 0, baseline = 0;
+  while (std::getline(lines, line)) {
+    if (line.rfind("mine,000000,", 0) == 0 || line.rfind("mine,000001,", 0) == 0) {
+      EXPECT_NE(line.find(",1,0.0000,"), std::string::npos) << line;  // success, CD 0.0000 mm
+      EXPECT_NE(line.find(",100.000,"), std::string::npos) << line;
+      ++perfect;
+    }
+    if (line.rfind("mine,000002,", 0) == 0 || line.rfind("mine,000003,", 0) == 0) {
+      EXPECT_NE(line.find(",0,-,-,-,"), std::string::npos) << line;
+      ++failed;
+    }
+    if (line.rfind("mean shape,", 0) == 0) {
+      EXPECT_NE(line.find(",1,"), std::string::npos) << line;
+      ++baseline;
+    }
+  }
+  EXPECT_EQ(perfect, 2);
+  EXPECT_EQ(failed, 2);
+  EXPECT_EQ(baseline, 4);
+  EXPECT_NE(csv.find("no prediction"), std::string::npos) << csv;
+  EXPECT_NE(csv.find("prediction not loaded"), std::string::npos) << csv;
+  const std::string md = read_text(d / "eval" / "summary.md");
+  EXPECT_NE(md.find("| mine |"), std::string::npos) << md;
+  EXPECT_NE(md.find(" 50.0 |\n"), std::string::npos) << "Succ. of mine: " << md;
+  EXPECT_NE(md.find(" 100.0 |\n"), std::string::npos) << "Succ. of the baseline: " << md;
+  EXPECT_NE(read_text(d / "eval" / "summary.tex").find("\\toprule"), std::string::npos);
+  EXPECT_TRUE(fs::is_regular_file(d / "eval" / "heatmaps" / "mine" / "000000.ply"));
+  EXPECT_FALSE(fs::exists(d / "eval" / "heatmaps" / "mine" / "000002.ply"));
+  EXPECT_TRUE(fs::is_regular_file(d / "eval" / "heatmaps" / "mean_shape" / "000002.ply"));
+  EXPECT_TRUE(fs::is_regular_file(d / "eval" / "baseline" / "000003.obj"));
+  const geometry::TriangleMesh heat =
+      geometry::read_mesh((d / "eval" / "heatmaps" / "mean_shape" / "000002.ply").string());
+  EXPECT_EQ(heat.colors.size(), heat.vertices.size());
+  EXPECT_GT(heat.faces.size(), 100u);
+  // Renders: input, ground truth, mine, mean shape; 256 px panels.
+  const cv::Mat render = cv::imread((d / "eval" / "renders" / "000001.png").string());
+  EXPECT_EQ(render.cols, 4 * 256);
+  EXPECT_EQ(render.rows, 256);
+
+  // Bad input names the culprit.
+  r = run("evaluate --dataset " + (d / "ds").string() + " --split nope --pred " + (d / "pred").string() + " --out " +
+          (d / "e2").string());
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("nope.txt"), std::string::npos) << r.output;
+  r = run("evaluate --dataset " + (d / "ds").string() + " --out " + (d / "e2").string());
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("--model BUNDLE"), std::string::npos) << r.output;
+  r = run("evaluate --benchmark facescape-mars --data " + d.string() + " --pred " + (d / "pred").string() +
+          " --out " + (d / "e2").string());
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("facescape-wild or facescape-lab"), std::string::npos) << r.output;
+  fs::remove_all(d);
+}
+
+// The FaceScape-wild layout of the benchmark repository, with its predef arrays.
+TEST(Cli, EvaluateTheFaceScapeWildLayout) {
+  const fs::path d = temp("wild");
+  fs::create_directories(d / "bench" / "data" / "wild_gt_mesh");
+  fs::create_directories(d / "bench" / "code" / "predef");
+  fs::create_directories(d / "pred");
+  const geometry::TriangleMesh gt = small_sphere(0.5, Eigen::Vector3d(0, 0, -3));
+  for (int i = 0; i < 400; ++i) {
+    char name[16];
+    std::snprintf(name, sizeof name, "%03d.obj", i);
+    geometry::write_obj((d / "bench" / "data" / "wild_gt_mesh" / name).string(), gt);
+  }
+  geometry::write_obj((d / "pred" / "000.obj").string(), gt);
+  geometry::TriangleMesh bigger = small_sphere(0.55, Eigen::Vector3d(0, 0, -3));
+  geometry::write_obj((d / "pred" / "001.obj").string(), bigger);
+  std::vector<double> scales(400, 120.0), centres, rotations;
+  for (int i = 0; i < 400; ++i) {
+    centres.insert(centres.end(), {0.0, 0.0, -3.0});
+    rotations.insert(rotations.end(), {1, 0, 0, 0, 1, 0, 0, 0, 1});
+  }
+  write_npy<double>((d / "bench" / "code" / "predef" / "wild_pupil_scales.npy").string(), scales, {400});
+  write_npy<double>((d / "bench" / "code" / "predef" / "wild_head_centers.npy").string(), centres, {400, 3});
+  auto r = run("evaluate --benchmark facescape-wild --data " + (d / "bench").string() + " --pred " +
+               (d / "pred").string() + " --limit 4 --out " + (d / "eval").string());
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("wild_rotations.npy: missing file"), std::string::npos) << r.output;
+  std::vector<float> rot32(rotations.begin(), rotations.end());
+  write_npy<float>((d / "bench" / "code" / "predef" / "wild_rotations.npy").string(), rot32, {400, 3, 3});
+  r = run("evaluate --benchmark facescape-wild --data " + (d / "bench").string() + " --pred " +
+          (d / "pred").string() + " --limit 4 --out " + (d / "eval").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  const std::string csv = read_text(d / "eval" / "results.csv");
+  EXPECT_NE(csv.find("pred,000,\xC2\xB1" "5\xC2\xB0,0.00,1,0.0000,"), std::string::npos) << csv;
+  EXPECT_NE(csv.find("pred,002,\xC2\xB1" "5\xC2\xB0,0.00,0,"), std::string::npos) << csv;
+  // Sphere radii 60 and 66 mm: after the depth alignment the front caps touch, so CD is below the 6 mm gap.
+  EXPECT_NE(csv.find("pred,001,"), std::string::npos) << csv;
+  const std::string md = read_text(d / "eval" / "summary.md");
+  EXPECT_NE(md.find(" 50.0 |\n"), std::string::npos) << md;  // 2 of the 4 evaluated images have a mesh
   fs::remove_all(d);
 }

@@ -15,6 +15,8 @@
 #include "rafare/core/npy.h"
 #include "rafare/geometry/mesh_io.h"
 #include "rafare/geometry/signed_distance.h"
+#include "rafare/dataset/sample_pose.h"
+#include "rafare/render/renderer.h"
 
 namespace fs = std::filesystem;
 using namespace rafare;
@@ -82,7 +84,7 @@ TEST_F(Generator, WritesTheDocumentedLayout) {
   for (const auto& id : ids) {
     const fs::path s = root_ / "samples" / id;
     for (const char* f : {"image.png", "parsing.png", "normal_front.png", "normal_back.png", "mesh.obj",
-                          "sdf_samples.npy", "meta.json"})
+                          "mesh_labels.npy", "sdf_samples.npy", "meta.json"})
       EXPECT_TRUE(fs::exists(s / f)) << s / f;
     cv::Mat img = cv::imread((s / "image.png").string(), cv::IMREAD_UNCHANGED);
     EXPECT_EQ(img.type(), CV_8UC3);
@@ -101,6 +103,49 @@ TEST_F(Generator, WritesTheDocumentedLayout) {
   }
   // No temporary folders left behind.
   for (auto& e : fs::directory_iterator(root_ / "samples")) EXPECT_NE(e.path().filename().string()[0], '.');
+}
+
+// mesh_labels.npy labels mesh.obj's faces: rendering the mesh with them gives parsing.png.
+TEST_F(Generator, MeshLabelsRenderToTheParsing) {
+  const fs::path s = root_ / "samples" / dataset::sample_id(1);
+  geometry::TriangleMesh mesh = geometry::read_obj((s / "mesh.obj").string());
+  std::vector<int64_t> shape;
+  const auto labels = read_npy_as<uint8_t>((s / "mesh_labels.npy").string(), &shape, {-1});
+  ASSERT_EQ(labels.size(), mesh.faces.size());
+  mesh.face_labels = labels;
+  const cv::Mat parsing = cv::imread((s / "parsing.png").string(), cv::IMREAD_UNCHANGED);
+  const auto out = render::render(mesh, render::OrthographicCamera(parsing.cols, parsing.rows));
+  const double differ = cv::countNonZero(out.labels != parsing);
+  EXPECT_LT(differ / parsing.total(), 1e-3);  // mesh.obj's 9 digits may move an edge pixel
+  EXPECT_GT(cv::countNonZero(out.mask), 100);
+}
+
+// meta.json's pose undoes the placement: R^T (v - head_center) * mm_per_unit / 10
+// is the head in centimetres, centred on its bounding box.
+TEST_F(Generator, SamplePoseUndoesThePlacement) {
+  const fs::path s = root_ / "samples" / dataset::sample_id(2);
+  const dataset::SamplePose pose = dataset::read_sample_pose((s / "meta.json").string());
+  const geometry::TriangleMesh mesh = geometry::read_obj((s / "mesh.obj").string());
+  geometry::TriangleMesh cm = mesh;
+  for (auto& v : cm.vertices) v = pose.rotation.transpose() * (v - pose.head_center) * pose.mm_per_unit / 10;
+  Eigen::Vector3d lo, hi;
+  geometry::bounds(cm, &lo, &hi);
+  EXPECT_LT((0.5 * (lo + hi)).norm(), 1e-5);
+  EXPECT_GT(hi.y() - lo.y(), 15.0);  // a head, in cm
+  // Placing the unposed head again gives mesh.obj back.
+  dataset::place_head(&cm, pose);
+  for (size_t i = 0; i < mesh.vertices.size(); ++i) ASSERT_LT((cm.vertices[i] - mesh.vertices[i]).norm(), 1e-6);
+  // Missing and malformed keys name the file and key.
+  const std::string bad = (root_ / "bad_meta.json").string();
+  write_file_atomically(bad, "{\"yaw\": 1, \"pitch\": 2, \"roll\": 3, \"head_center\": [0, 0]}");
+  try {
+    dataset::read_sample_pose(bad);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(bad + ": key \"mm_per_unit\" is missing"), std::string::npos) << e.what();
+  }
+  write_file_atomically(bad, "{\"yaw\": 1, \"pitch\": 2, \"roll\": 3, \"mm_per_unit\": 100, \"head_center\": [0, 0]}");
+  EXPECT_THROW(dataset::read_sample_pose(bad), Error);
 }
 
 TEST_F(Generator, SdfSamplesAreExactBandNodesOfTheMesh) {

@@ -1,0 +1,226 @@
+// `rafare evaluate`: the FaceScape single-view protocol (rafare/benchmark) on
+// the embedded dataset layout, reconstructing with a bundle or reading
+// predicted meshes, or on the FaceScape benchmark's own layout.
+#include <CLI/CLI.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <string>
+#include <vector>
+
+#include "rafare/benchmark/evaluation_suite.h"
+#include "rafare/benchmark/heatmap.h"
+#include "rafare/benchmark/mean_shape_baseline.h"
+#include "rafare/cli/command.h"
+#include "rafare/core/error.h"
+#include "rafare/geometry/mesh_io.h"
+#include "rafare/render/image_io.h"
+#include "rafare/render/image_resize.h"
+#include "rafare/render/renderer.h"
+#ifdef RAFARE_WITH_TORCH
+#include "rafare/eval/reconstructor.h"
+#endif
+
+namespace fs = std::filesystem;
+using rafare::Error;
+namespace bm = rafare::benchmark;
+
+namespace {
+
+constexpr int kPanel = 256;  // side of each render panel, pixels
+
+// A file-system friendly form of a method name.
+std::string slug(const std::string& s) {
+  std::string out;
+  for (char c : s) out += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_') ? c : '_';
+  return out.empty() ? "method" : out;
+}
+
+cv::Mat shaded(const rafare::geometry::TriangleMesh& mesh) {
+  rafare::render::RenderOptions ro;
+  ro.background_rgb = Eigen::Vector3f::Ones();
+  ro.default_albedo = Eigen::Vector3f(0.75f, 0.75f, 0.78f);
+  rafare::geometry::TriangleMesh plain;
+  plain.vertices = mesh.vertices;
+  plain.faces = mesh.faces;
+  return rafare::render::render(plain, rafare::render::OrthographicCamera(kPanel, kPanel), ro).rgb;
+}
+
+cv::Mat label(cv::Mat panel, const std::string& text) {
+  cv::putText(panel, text, cv::Point(6, 18), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(40, 40, 40), 1, cv::LINE_AA);
+  return panel;
+}
+
+// Input, ground truth and each method's mesh side by side (cube frame, orthographic).
+void write_render(const std::string& path, const bm::EvalCase& c, const std::vector<std::string>& methods,
+                  const std::vector<std::string>& pred_paths) {
+  std::vector<cv::Mat> panels;
+  if (!c.image_path.empty()) {
+    const cv::Mat image = cv::imread(c.image_path, cv::IMREAD_COLOR);
+    if (!image.empty())
+      panels.push_back(label(rafare::render::resize_square(rafare::render::center_square(image), kPanel,
+                                                           rafare::render::ResizeMode::kImage),
+                             "input"));
+  }
+  panels.push_back(label(shaded(rafare::geometry::read_mesh(c.gt_path)), "ground truth"));
+  for (size_t m = 0; m < methods.size(); ++m) {
+    cv::Mat p(kPanel, kPanel, CV_8UC3, cv::Scalar::all(255));
+    if (!pred_paths[m].empty() && fs::is_regular_file(pred_paths[m])) {
+      try {
+        p = shaded(rafare::geometry::read_mesh(pred_paths[m]));
+      } catch (const Error&) {
+      }
+    }
+    panels.push_back(label(p, methods[m]));
+  }
+  cv::Mat row;
+  cv::hconcat(panels, row);
+  rafare::render::write_png(path, row);
+}
+
+int run_evaluate(int argc, char** argv) {
+  CLI::App app(
+      "Evaluate reconstructions with the FaceScape single-view protocol (depth alignment, cylindrical unwrap,\n"
+      "CD in mm, MNE in rad, CR in %, Succ.): per-image CSV, the paper's tables (Markdown, LaTeX, CSV),\n"
+      "heatmap PLYs and side-by-side renders.\n"
+      "  rafare evaluate --dataset datasets/embedded --split test --model experiments/quick/bundle --out eval/\n"
+      "  rafare evaluate --dataset datasets/embedded --pred my_meshes/ --method mine --out eval/\n"
+      "  rafare evaluate --benchmark facescape-wild --data facescape/benchmark --pred preds/ --out eval/",
+      argv[0]);
+  std::string dataset, split = "test", model, pred_dir, out, method, benchmark, data, device = "cpu";
+  bool no_baseline = false, no_heatmaps = false, no_renders = false, dense = false, no_fine = false,
+       no_normals = false;
+  int resolution = 256, limit = 0;
+  double heat_max = 5;
+  app.add_option("--dataset", dataset, "a dataset in the layout of datasets/README.md");
+  app.add_option("--split", split, "split of --dataset to evaluate")->capture_default_str();
+  app.add_option("--model", model, "bundle (rafare export): reconstruct every image first");
+  app.add_option("--pred", pred_dir, "folder of predicted meshes <id>.obj|.ply (instead of --model)");
+  app.add_option("--benchmark", benchmark, "facescape-wild or facescape-lab (with --data and --pred)");
+  app.add_option("--data", data, "the FaceScape benchmark/ folder, its data downloaded");
+  app.add_option("--out", out, "output folder")->required();
+  app.add_option("--method", method, "name of the method's row (default: rafare, or the --pred folder's name)");
+  app.add_flag("--no-baseline", no_baseline, "leave out the mean-shape baseline row (embedded layout only)");
+  app.add_flag("--no-heatmaps", no_heatmaps, "do not write heatmap PLYs");
+  app.add_flag("--no-renders", no_renders, "do not write side-by-side renders");
+  app.add_option("--heat-max", heat_max, "mm at the red end of the heatmaps")->capture_default_str();
+  app.add_option("--limit", limit, "evaluate only the first N images (0: all)")->capture_default_str();
+  app.add_option("--resolution", resolution, "SDF grid resolution of --model reconstructions")->capture_default_str();
+  app.add_flag("--dense", dense, "--model: dense grid evaluation instead of coarse to fine");
+  app.add_flag("--no-fine", no_fine, "--model: skip f_fine");
+  app.add_flag("--no-normals", no_normals, "--model: skip the normal carving");
+  app.add_option("--device", device, "--model: cpu, cuda or cuda:N")->capture_default_str();
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  if (dataset.empty() == benchmark.empty())
+    throw Error("give either --dataset DIR (the dataset layout) or --benchmark facescape-wild|facescape-lab");
+  if (!benchmark.empty() && (data.empty() || pred_dir.empty()))
+    throw Error("--benchmark " + benchmark + " needs --data (the benchmark folder) and --pred (predicted meshes)");
+  if (!benchmark.empty() && !model.empty())
+    throw Error("--model reconstructs the images of --dataset; with --benchmark give --pred");
+  if (!dataset.empty() && model.empty() == pred_dir.empty())
+    throw Error("with --dataset give either --model BUNDLE (reconstruct) or --pred DIR (meshes to evaluate)");
+  if (!pred_dir.empty() && !fs::is_directory(pred_dir)) throw Error("--pred '" + pred_dir + "': not a directory");
+  if (!(heat_max > 0)) throw Error("--heat-max is " + std::to_string(heat_max) + ", expected > 0");
+  if (limit < 0) throw Error("--limit is " + std::to_string(limit) + ", expected >= 0");
+
+  bm::EvalSuite suite = benchmark.empty() ? bm::dataset_suite(dataset, split) : bm::facescape_suite(benchmark, data);
+  if (limit > 0 && static_cast<size_t>(limit) < suite.cases.size()) suite.cases.resize(limit);
+  if (method.empty()) method = model.empty() ? fs::path(pred_dir).lexically_normal().filename().string() : "rafare";
+  if (method.empty()) method = "prediction";
+  fs::create_directories(out);
+
+  // Predictions of the model, written to OUT/pred first.
+  if (!model.empty()) {
+#ifdef RAFARE_WITH_TORCH
+    rafare::eval::Reconstructor rec(model, device);
+    rafare::eval::ReconstructOptions o;
+    o.resolution = resolution;
+    o.coarse_to_fine = !dense;
+    o.use_fine = !no_fine;
+    o.use_normals = !no_normals;
+    pred_dir = (fs::path(out) / "pred").string();
+    fs::create_directories(pred_dir);
+    const int size = rec.input_resolution();
+    for (size_t i = 0; i < suite.cases.size(); ++i) {
+      const bm::EvalCase& c = suite.cases[i];
+      const std::string sample = fs::path(c.gt_path).parent_path().string();
+      const std::string target = (fs::path(pred_dir) / (c.id + ".obj")).string();
+      try {
+        const cv::Mat image = cv::imread((fs::path(sample) / "image.png").string(), cv::IMREAD_COLOR);
+        const cv::Mat parsing = cv::imread((fs::path(sample) / "parsing.png").string(), cv::IMREAD_UNCHANGED);
+        if (image.empty() || parsing.empty() || parsing.type() != CV_8UC1)
+          throw Error(sample + ": image.png or parsing.png missing or unreadable");
+        using rafare::render::ResizeMode;
+        const auto r = rec.reconstruct(rafare::render::resize_square(image, size, ResizeMode::kImage),
+                                       rafare::render::resize_square(parsing, size, ResizeMode::kLabels), o);
+        if (r.mesh.num_faces() == 0) throw Error("no surface found");
+        rafare::geometry::write_mesh(target, r.mesh);
+        std::printf("reconstructed %s (%zu/%zu) in %.2f s\n", c.id.c_str(), i + 1, suite.cases.size(), r.timing.total);
+      } catch (const Error& e) {
+        fs::remove(target);  // a stale mesh of an earlier run must not be evaluated
+        std::fprintf(stderr, "rafare evaluate: %s: reconstruction failed: %s\n", c.id.c_str(), e.what());
+      }
+    }
+#else
+    throw Error("--model needs a build with LibTorch (RAFARE_WITH_TORCH); give --pred instead");
+#endif
+  }
+
+  // The mean-shape baseline, written to OUT/baseline.
+  std::vector<std::string> methods = {method}, dirs = {pred_dir};
+  const bool baseline = !no_baseline && benchmark.empty();
+  if (baseline) {
+    const std::string base_dir = (fs::path(out) / "baseline").string();
+    fs::create_directories(base_dir);
+    const rafare::face::MorphableModel face_model;
+    for (const bm::EvalCase& c : suite.cases)
+      if (c.has_pose)
+        rafare::geometry::write_mesh((fs::path(base_dir) / (c.id + ".obj")).string(),
+                                     bm::mean_shape_baseline(face_model, c.pose));
+    methods.push_back("mean shape");
+    dirs.push_back(base_dir);
+  }
+
+  std::vector<bm::ImageResult> results;
+  std::vector<const bm::EvalCase*> case_of;
+  for (const bm::EvalCase& c : suite.cases) {
+    const rafare::geometry::TriangleMesh gt = bm::load_ground_truth(c);
+    std::vector<std::string> paths;
+    for (size_t m = 0; m < methods.size(); ++m) {
+      const std::string pred = bm::find_prediction(dirs[m], c.id);
+      paths.push_back(pred);
+      bm::FaceEvaluation detail;
+      bm::ImageResult r = bm::evaluate_case(c, gt, methods[m], pred, {}, &detail);
+      if (!no_heatmaps && r.success) {
+        const fs::path heat = fs::path(out) / "heatmaps" / slug(methods[m]);
+        fs::create_directories(heat);
+        rafare::geometry::write_ply((heat / (c.id + ".ply")).string(),
+                                    bm::heat_mesh(detail.heat_mesh, detail.heat_error, heat_max));
+      }
+      std::printf("%-12s %-10s CD %6.2f mm  MNE %.3f rad  CR %5.1f %%%s%s\n", methods[m].c_str(), c.id.c_str(), r.cd,
+                  r.mne, 100 * r.cr, r.note.empty() ? "" : "  ", r.note.c_str());
+      results.push_back(std::move(r));
+      case_of.push_back(&c);
+    }
+    if (!no_renders && !c.image_path.empty()) {
+      fs::create_directories(fs::path(out) / "renders");
+      write_render((fs::path(out) / "renders" / (c.id + ".png")).string(), c, methods, paths);
+    }
+  }
+  const std::string md = bm::write_report(out, suite, results, case_of);
+  std::printf("\n%s\nwrote %s/results.csv, summary.{md,tex,csv}%s%s\n", md.c_str(), out.c_str(),
+              no_heatmaps ? "" : ", heatmaps/", no_renders ? "" : ", renders/");
+  return 0;
+}
+
+}  // namespace
+
+RAFARE_COMMAND(evaluate, "FaceScape protocol: CD / MNE / CR / Succ. tables for a dataset split or the benchmark",
+               run_evaluate);
