@@ -2,7 +2,7 @@
 # README.md records the numbers.
 file(GLOB bench_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp)
 # Benchmarks of the torch layers (built only with RAFARE_WITH_TORCH).
-set(bench_torch bench_train_step)
+set(bench_torch bench_train_step bench_mlp_query)
 foreach(src ${bench_srcs})
   get_filename_component(name ${src} NAME_WE)
   if(name IN_LIST bench_torch)

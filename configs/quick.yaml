@@ -1,8 +1,12 @@
 # base.yaml shrunk to train all three stages on the embedded dataset
-# (./tools/demo.sh makes datasets/embedded) on 2 CPU cores in minutes: the
-# same 512 px inputs, one narrow hourglass stack, narrow encoders and heads,
-# fewer points and iterations. For the demo and CI, not for results.
+# (./tools/demo.sh makes datasets/embedded) on 2 CPU cores in about 10
+# minutes: the 512 px images read at 256 px (the loader resizes), one narrow
+# hourglass stack, narrow encoders and heads, fewer points and iterations.
+# For the demo, CI and the embedded ablation, not for paper-scale results.
 _base_: base.yaml
+
+data:
+  resolution: 256
 
 model:
   base:
@@ -28,8 +32,8 @@ model:
     n_layers_d: 2
 
 train:
-  checkpoint_period: 50
-  val_period: 100
+  checkpoint_period: 500
+  val_period: 500
   log_period: 10
   # Adam: in a few hundred iterations it gets much further than the paper's
   # RMSprop (an overfit of 4 samples: 9x lower loss in 300 iterations against 1.3x).
@@ -37,16 +41,17 @@ train:
     optimizer: "adam"
     batch_size: 4
     points: 2000
-    max_iters: 150
-    lr_steps: [20]
+    max_iters: 1500
+    # epochs: with the demo's 128 training samples, iteration 1280
+    lr_steps: [40]
   fine:
     optimizer: "adam"
     batch_size: 4
     points: 2000
-    max_iters: 100
-    lr_steps: [20]
+    max_iters: 400
+    lr_steps: [10]
   normals:
     batch_size: 1
-    max_iters: 60
-    niter: 2
+    max_iters: 600
+    niter: 3
     niter_decay: 2

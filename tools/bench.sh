@@ -39,3 +39,9 @@ awk 'FNR == NR { if ($1 ~ /^train_/) cpp[$1] = $2; next }
      $1 ~ /^pytorch_train_/ { m = substr($1, 9); if (m in cpp && cpp[m] > 0)
        printf "ratio %s pytorch/rafare %.2fx (rafare %s s, pytorch %s s)\n", m, $2 / cpp[m], cpp[m], $2 }' \
   "$tmp/step_cpp.txt" "$tmp/step_py.txt"
+echo
+echo "## SDF head queries against the sgemm ceiling (paper-size head, 2.1 MFLOP per point), 2 threads"
+RAFARE_THREADS=2 "$bin/bench_mlp_query" 2
+echo
+echo "## image to mesh at 256^3 with the paper-size networks"
+./tools/bench_reconstruct.sh

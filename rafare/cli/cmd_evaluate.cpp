@@ -90,19 +90,21 @@ int run_evaluate(int argc, char** argv) {
       "  rafare evaluate --dataset datasets/embedded --pred my_meshes/ --method mine --out eval/\n"
       "  rafare evaluate --benchmark facescape-wild --data facescape/benchmark --pred preds/ --out eval/",
       argv[0]);
-  std::string dataset, split = "test", model, pred_dir, out, method, benchmark, data, device = "cpu";
+  std::string dataset, split = "test", out, benchmark, data, device = "cpu";
+  std::vector<std::string> models, pred_dirs, names;
   bool no_baseline = false, no_heatmaps = false, no_renders = false, dense = false, no_fine = false,
        no_normals = false;
   int resolution = 256, limit = 0;
   double heat_max = 5;
   app.add_option("--dataset", dataset, "a dataset in the layout of datasets/README.md");
   app.add_option("--split", split, "split of --dataset to evaluate")->capture_default_str();
-  app.add_option("--model", model, "bundle (rafare export): reconstruct every image first");
-  app.add_option("--pred", pred_dir, "folder of predicted meshes <id>.obj|.ply (instead of --model)");
+  app.add_option("--model", models, "bundle (rafare export): reconstruct every image first; repeat for more rows");
+  app.add_option("--pred", pred_dirs, "folder of predicted meshes <id>.obj|.ply; repeat for more rows");
   app.add_option("--benchmark", benchmark, "facescape-wild or facescape-lab (with --data and --pred)");
   app.add_option("--data", data, "the FaceScape benchmark/ folder, its data downloaded");
   app.add_option("--out", out, "output folder")->required();
-  app.add_option("--method", method, "name of the method's row (default: rafare, or the --pred folder's name)");
+  app.add_option("--method", names,
+                 "row names, one per --model then per --pred (default: rafare, or the --pred folder's name)");
   app.add_flag("--no-baseline", no_baseline, "leave out the mean-shape baseline row (embedded layout only)");
   app.add_flag("--no-heatmaps", no_heatmaps, "do not write heatmap PLYs");
   app.add_flag("--no-renders", no_renders, "do not write side-by-side renders");
@@ -120,32 +122,50 @@ int run_evaluate(int argc, char** argv) {
   }
   if (dataset.empty() == benchmark.empty())
     throw Error("give either --dataset DIR (the dataset layout) or --benchmark facescape-wild|facescape-lab");
-  if (!benchmark.empty() && (data.empty() || pred_dir.empty()))
+  if (!benchmark.empty() && (data.empty() || pred_dirs.empty()))
     throw Error("--benchmark " + benchmark + " needs --data (the benchmark folder) and --pred (predicted meshes)");
-  if (!benchmark.empty() && !model.empty())
+  if (!benchmark.empty() && !models.empty())
     throw Error("--model reconstructs the images of --dataset; with --benchmark give --pred");
-  if (!dataset.empty() && model.empty() == pred_dir.empty())
-    throw Error("with --dataset give either --model BUNDLE (reconstruct) or --pred DIR (meshes to evaluate)");
-  if (!pred_dir.empty() && !fs::is_directory(pred_dir)) throw Error("--pred '" + pred_dir + "': not a directory");
+  if (!dataset.empty() && models.empty() && pred_dirs.empty())
+    throw Error("with --dataset give --model BUNDLE (reconstruct) or --pred DIR (meshes to evaluate), or several");
+  for (const auto& p : pred_dirs)
+    if (!fs::is_directory(p)) throw Error("--pred '" + p + "': not a directory");
+  if (!names.empty() && names.size() != models.size() + pred_dirs.size())
+    throw Error("--method given " + std::to_string(names.size()) + " times for " +
+                std::to_string(models.size() + pred_dirs.size()) + " rows (--model and --pred); give one per row or none");
   if (!(heat_max > 0)) throw Error("--heat-max is " + std::to_string(heat_max) + ", expected > 0");
   if (limit < 0) throw Error("--limit is " + std::to_string(limit) + ", expected >= 0");
 
   bm::EvalSuite suite = benchmark.empty() ? bm::dataset_suite(dataset, split) : bm::facescape_suite(benchmark, data);
   if (limit > 0 && static_cast<size_t>(limit) < suite.cases.size()) suite.cases.resize(limit);
-  if (method.empty()) method = model.empty() ? fs::path(pred_dir).lexically_normal().filename().string() : "rafare";
-  if (method.empty()) method = "prediction";
+  std::vector<std::string> methods, dirs;
+  for (size_t m = 0; m < models.size() + pred_dirs.size(); ++m) {
+    std::string name;
+    if (!names.empty()) {
+      name = names[m];
+    } else if (m < models.size()) {
+      name = models.size() == 1 ? "rafare" : "rafare " + std::to_string(m + 1);
+    } else {
+      name = fs::path(pred_dirs[m - models.size()]).lexically_normal().filename().string();
+      if (name.empty() || name == ".") name = "prediction";
+    }
+    for (const auto& other : methods)
+      if (other == name) throw Error("two rows are named '" + name + "'; name them with --method");
+    methods.push_back(name);
+    dirs.push_back(m < models.size() ? (fs::path(out) / "pred" / slug(name)).string() : pred_dirs[m - models.size()]);
+  }
   fs::create_directories(out);
 
-  // Predictions of the model, written to OUT/pred first.
-  if (!model.empty()) {
+  // Predictions of each model, written to OUT/pred/<method> first.
+  for (size_t m = 0; m < models.size(); ++m) {
 #ifdef RAFARE_WITH_TORCH
-    rafare::eval::Reconstructor rec(model, device);
+    rafare::eval::Reconstructor rec(models[m], device);
     rafare::eval::ReconstructOptions o;
     o.resolution = resolution;
     o.coarse_to_fine = !dense;
     o.use_fine = !no_fine;
     o.use_normals = !no_normals;
-    pred_dir = (fs::path(out) / "pred").string();
+    const std::string& pred_dir = dirs[m];
     fs::create_directories(pred_dir);
     const int size = rec.input_resolution();
     for (size_t i = 0; i < suite.cases.size(); ++i) {
@@ -162,10 +182,12 @@ int run_evaluate(int argc, char** argv) {
                                        rafare::render::resize_square(parsing, size, ResizeMode::kLabels), o);
         if (r.mesh.num_faces() == 0) throw Error("no surface found");
         rafare::geometry::write_mesh(target, r.mesh);
-        std::printf("reconstructed %s (%zu/%zu) in %.2f s\n", c.id.c_str(), i + 1, suite.cases.size(), r.timing.total);
+        std::printf("%s: reconstructed %s (%zu/%zu) in %.2f s\n", methods[m].c_str(), c.id.c_str(), i + 1,
+                    suite.cases.size(), r.timing.total);
       } catch (const Error& e) {
         fs::remove(target);  // a stale mesh of an earlier run must not be evaluated
-        std::fprintf(stderr, "rafare evaluate: %s: reconstruction failed: %s\n", c.id.c_str(), e.what());
+        std::fprintf(stderr, "rafare evaluate: %s: %s: reconstruction failed: %s\n", methods[m].c_str(),
+                     c.id.c_str(), e.what());
       }
     }
 #else
@@ -174,7 +196,6 @@ int run_evaluate(int argc, char** argv) {
   }
 
   // The mean-shape baseline, written to OUT/baseline.
-  std::vector<std::string> methods = {method}, dirs = {pred_dir};
   const bool baseline = !no_baseline && benchmark.empty();
   if (baseline) {
     const std::string base_dir = (fs::path(out) / "baseline").string();

@@ -71,6 +71,17 @@ TEST(Configs, AblationsHoldOnlyTheirDifference) {
   EXPECT_EQ(stages(load("ablations/base_fine.yaml")), (std::vector<std::string>{"base", "fine"}));
 }
 
+// The embedded-scale ablation rows differ from configs/quick.yaml exactly as
+// the paper-scale rows differ from configs/base.yaml.
+TEST(Configs, EmbeddedAblationsHoldTheSameDifferenceFromQuick) {
+  const Config base = load("base.yaml"), quick = load("quick.yaml");
+  for (const char* row : {"pifu_occupancy.yaml", "base.yaml", "base_fine.yaml", "base_fine_norm.yaml"})
+    EXPECT_EQ(differing_keys(load(std::string("ablations/embedded/") + row), quick),
+              differing_keys(load(std::string("ablations/") + row), base))
+        << row;
+  EXPECT_EQ(resolve_work_dir(load("ablations/embedded/base.yaml")), "experiments/ablations/embedded/base");
+}
+
 TEST(Configs, EachConfigHasItsOwnRunFolder) {
   std::set<std::string> dirs;
   for (const char* f : {"base.yaml", "quick.yaml", "ablations/base.yaml", "ablations/base_fine.yaml",

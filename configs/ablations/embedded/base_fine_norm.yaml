@@ -1,0 +1,3 @@
+# Table 4, row "f_base + f_fine + f_norm" (the full method), at the embedded
+# scale: configs/quick.yaml itself.
+_base_: ../../quick.yaml

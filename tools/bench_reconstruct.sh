@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Image to mesh at 256^3 with the paper-size networks (f_base 4 stacks, f_fine,
+# the two pix2pixHD LocalEnhancer normal nets at 512 px), coarse to fine and
+# dense, on one embedded image. The weights are those of one training step per
+# stage (there is no trained paper-size model here): timings and the dense
+# query count do not depend on the weights, the coarse-to-fine query count
+# does, so the quick model's coarse-to-fine saving is printed beside it.
+#   tools/bench_reconstruct.sh [DATASET]      (default datasets/embedded)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bin=build/bin
+data="${1:-datasets/embedded}"
+[ -f "$data/dataset.yaml" ] || { echo "bench_reconstruct: $data has no dataset (run tools/demo.sh)"; exit 1; }
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+id=$(head -1 "$data/splits/test.txt")
+img="$data/samples/$id/image.png"
+par="$data/samples/$id/parsing.png"
+
+echo "making a paper-size bundle (configs/base.yaml, one step per stage, batch 1)"
+"$bin/train" --config configs/base.yaml --work-dir "$tmp/run" "data.root=$data" data.num_workers=0 \
+  train.base.max_iters=1 train.base.batch_size=1 train.fine.max_iters=1 train.fine.batch_size=1 \
+  train.normals.max_iters=1 train.val_period=0 train.checkpoint_period=0 > "$tmp/train.log" 2>&1 ||
+  { cat "$tmp/train.log"; exit 1; }
+"$bin/rafare" export --checkpoint "$tmp/run/checkpoints/last" --out "$tmp/bundle" > /dev/null
+for mode in "" --dense; do
+  echo "## paper-size networks, sample $id, ${mode:-coarse to fine}"
+  "$bin/rafare" reconstruct --model "$tmp/bundle" --image "$img" --parsing "$par" --out "$tmp/m.ply" $mode
+done
+if [ -d experiments/quick/bundle ]; then
+  echo "## the trained quick model (experiments/quick/bundle), same image, coarse to fine"
+  "$bin/rafare" reconstruct --model experiments/quick/bundle --image "$img" --parsing "$par" --out "$tmp/q.ply"
+fi
