@@ -16,6 +16,8 @@ target_sources(rafare_face PRIVATE ${template_cpp})
 rafare_layer(rafare_dataset dataset rafare_face)
 # benchmark: the FaceScape evaluation protocol and its tables (no torch).
 rafare_layer(rafare_benchmark benchmark rafare_dataset)
+# synth: the pseudo-pair synthesis pipeline's geometric stages (no torch).
+rafare_layer(rafare_synth synth rafare_face)
 
 set(cli_libs rafare_dataset rafare_benchmark)
 if(RAFARE_WITH_TORCH)

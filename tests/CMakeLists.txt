@@ -26,6 +26,7 @@ rafare_tests(render rafare_render)
 rafare_tests(face rafare_face)
 rafare_tests(dataset rafare_dataset)
 rafare_tests(benchmark rafare_benchmark)
+rafare_tests(synth rafare_synth)
 # tests/cli runs the built `rafare` program.
 rafare_tests(cli rafare_render)
 if(RAFARE_WITH_TORCH)
