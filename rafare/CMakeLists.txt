@@ -18,6 +18,7 @@ rafare_layer(rafare_dataset dataset rafare_face)
 rafare_layer(rafare_benchmark benchmark rafare_dataset)
 # synth: the pseudo-pair synthesis pipeline's geometric stages (no torch).
 rafare_layer(rafare_synth synth rafare_face)
+target_link_libraries(rafare_synth PUBLIC ${OpenCV_LIBS})
 
 set(cli_libs rafare_dataset rafare_benchmark)
 if(RAFARE_WITH_TORCH)
