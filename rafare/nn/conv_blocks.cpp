@@ -3,13 +3,13 @@
 #include <ATen/ops/avg_pool2d.h>
 #include <ATen/ops/cat.h>
 #include <ATen/ops/relu.h>
-#include <ATen/ops/upsample_bicubic2d.h>
 #include <torch/nn/modules/activation.h>
 
 #include <functional>
 #include <sstream>
 
 #include "rafare/core/error.h"
+#include "rafare/nn/bicubic_upsample.h"
 #include "rafare/nn/conv_block.h"
 #include "rafare/nn/equal_conv.h"
 #include "rafare/nn/hourglass.h"
@@ -134,8 +134,9 @@ at::Tensor HourGlassImpl::level(int64_t level, const at::Tensor& x) {
   low = b3_[level - 1]->forward(low);
   // F.interpolate(scale_factor=2, bicubic, align_corners=True): with
   // align_corners the scale factor does not enter the sampling positions, so
-  // the explicit output size gives identical values.
-  at::Tensor up2 = at::upsample_bicubic2d(low, {low.size(2) * 2, low.size(3) * 2}, true);
+  // the explicit output size gives identical values; the backward runs in
+  // parallel (bicubic_upsample.h), bit-identical to ATen's.
+  at::Tensor up2 = bicubic_upsample2x(low);
   return up1 + up2;
 }
 

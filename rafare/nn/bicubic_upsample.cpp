@@ -1,0 +1,95 @@
+#include "rafare/nn/bicubic_upsample.h"
+
+#include <ATen/Parallel.h>
+#include <ATen/ops/upsample_bicubic2d.h>
+#include <ATen/ops/upsample_bicubic2d_backward.h>
+#include <ATen/ops/zeros.h>
+#include <torch/csrc/autograd/custom_function.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "rafare/core/error.h"
+
+namespace rafare::nn {
+
+namespace {
+
+// ATen's cubic convolution weights (A = -0.75), in the same float arithmetic.
+inline float cubic1(float x, float A) { return ((A + 2) * x - (A + 3)) * x * x + 1; }
+inline float cubic2(float x, float A) { return ((A * x - 5 * A) * x + 8 * A) * x - 4 * A; }
+inline void cubic_coefficients(float coeffs[4], float t) {
+  const float A = -0.75f;
+  const float x1 = t;
+  coeffs[0] = cubic2(x1 + 1.0f, A);
+  coeffs[1] = cubic1(x1, A);
+  const float x2 = 1.0f - t;
+  coeffs[2] = cubic1(x2, A);
+  coeffs[3] = cubic2(x2 + 1.0f, A);
+}
+
+// One plane, in ATen's loop order: output rows, output columns, then the
+// 4 x 4 taps (x outer, y inner), border taps clamped.
+void backward_plane(const float* go, float* gi, int64_t ih, int64_t iw, int64_t oh, int64_t ow) {
+  const float hs = oh > 1 ? static_cast<float>(ih - 1) / static_cast<float>(oh - 1) : 0.f;
+  const float ws = ow > 1 ? static_cast<float>(iw - 1) / static_cast<float>(ow - 1) : 0.f;
+  for (int64_t oy = 0; oy < oh; ++oy) {
+    const float real_y = hs * static_cast<float>(oy);
+    const int64_t in_y = static_cast<int64_t>(std::floor(real_y));
+    float yc[4];
+    cubic_coefficients(yc, real_y - static_cast<float>(in_y));
+    for (int64_t ox = 0; ox < ow; ++ox) {
+      const float real_x = ws * static_cast<float>(ox);
+      const int64_t in_x = static_cast<int64_t>(std::floor(real_x));
+      float xc[4];
+      cubic_coefficients(xc, real_x - static_cast<float>(in_x));
+      const float v = go[oy * ow + ox];
+      for (int i = 0; i < 4; ++i) {
+        const int64_t x = std::max<int64_t>(std::min<int64_t>(in_x - 1 + i, iw - 1), 0);
+        for (int j = 0; j < 4; ++j) {
+          const int64_t y = std::max<int64_t>(std::min<int64_t>(in_y - 1 + j, ih - 1), 0);
+          gi[y * iw + x] += v * yc[j] * xc[i];
+        }
+      }
+    }
+  }
+}
+
+struct BicubicUp2 : public torch::autograd::Function<BicubicUp2> {
+  static at::Tensor forward(torch::autograd::AutogradContext* ctx, const at::Tensor& x) {
+    ctx->saved_data["h"] = x.size(2);
+    ctx->saved_data["w"] = x.size(3);
+    return at::upsample_bicubic2d(x, {x.size(2) * 2, x.size(3) * 2}, true);
+  }
+  static torch::autograd::variable_list backward(torch::autograd::AutogradContext* ctx,
+                                                 torch::autograd::variable_list grads) {
+    const int64_t h = ctx->saved_data["h"].toInt(), w = ctx->saved_data["w"].toInt();
+    return {bicubic_upsample2x_backward(grads[0], h, w)};
+  }
+};
+
+}  // namespace
+
+at::Tensor bicubic_upsample2x_backward(const at::Tensor& grad_output, int64_t ih, int64_t iw) {
+  if (grad_output.dim() != 4) throw Error("bicubic_upsample2x_backward: expected a 4-d gradient");
+  const int64_t n = grad_output.size(0), c = grad_output.size(1), oh = grad_output.size(2), ow = grad_output.size(3);
+  if (grad_output.scalar_type() != at::kFloat || !grad_output.device().is_cpu())
+    return at::upsample_bicubic2d_backward(grad_output, {oh, ow}, {n, c, ih, iw}, true);
+  const at::Tensor go = grad_output.contiguous();
+  at::Tensor gi = at::zeros({n, c, ih, iw}, go.options());
+  const float* src = go.data_ptr<float>();
+  float* dst = gi.data_ptr<float>();
+  at::parallel_for(0, n * c, 1, [&](int64_t begin, int64_t end) {
+    for (int64_t p = begin; p < end; ++p) backward_plane(src + p * oh * ow, dst + p * ih * iw, ih, iw, oh, ow);
+  });
+  return gi;
+}
+
+at::Tensor bicubic_upsample2x(const at::Tensor& x) {
+  if (x.dim() != 4) throw Error("bicubic_upsample2x: expected [N, C, H, W]");
+  if (!x.requires_grad() || x.scalar_type() != at::kFloat || !x.device().is_cpu())
+    return at::upsample_bicubic2d(x, {x.size(2) * 2, x.size(3) * 2}, true);
+  return BicubicUp2::apply(x);
+}
+
+}  // namespace rafare::nn
