@@ -4,7 +4,9 @@
 # dense, on one embedded image. The weights are those of one training step per
 # stage (there is no trained paper-size model here): timings and the dense
 # query count do not depend on the weights, the coarse-to-fine query count
-# does, so the quick model's coarse-to-fine saving is printed beside it.
+# does (an untrained SDF is near 0 everywhere, so nearly every face column is
+# refined), so the trained quick model's coarse-to-fine saving is printed
+# beside it.
 #   tools/bench_reconstruct.sh [DATASET]      (default datasets/embedded)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -23,10 +25,13 @@ echo "making a paper-size bundle (configs/base.yaml, one step per stage, batch 1
   train.normals.max_iters=1 train.val_period=0 train.checkpoint_period=0 > "$tmp/train.log" 2>&1 ||
   { cat "$tmp/train.log"; exit 1; }
 "$bin/rafare" export --checkpoint "$tmp/run/checkpoints/last" --out "$tmp/bundle" > /dev/null
-for mode in "" --dense; do
-  echo "## paper-size networks, sample $id, ${mode:-coarse to fine}"
-  "$bin/rafare" reconstruct --model "$tmp/bundle" --image "$img" --parsing "$par" --out "$tmp/m.ply" $mode
-done
+echo "## paper-size networks, sample $id, coarse to fine, 256^3"
+"$bin/rafare" reconstruct --model "$tmp/bundle" --image "$img" --parsing "$par" --out "$tmp/m.ply"
+# Dense at 256^3 is 2 x 16.8M queries (about 10 minutes here); its time is
+# the query count over the rate, so it is measured at 128^3 (1/8 the queries)
+# and projected.
+echo "## paper-size networks, sample $id, dense, 128^3 (x8 queries at 256^3)"
+"$bin/rafare" reconstruct --model "$tmp/bundle" --image "$img" --parsing "$par" --out "$tmp/d.ply" --dense --resolution 128
 if [ -d experiments/quick/bundle ]; then
   echo "## the trained quick model (experiments/quick/bundle), same image, coarse to fine"
   "$bin/rafare" reconstruct --model experiments/quick/bundle --image "$img" --parsing "$par" --out "$tmp/q.ply"

@@ -2,9 +2,11 @@
 # The main job on the embedded data: set up and build (when needed), generate
 # the embedded procedural pseudo-pair dataset in datasets/embedded (once; it is
 # deterministic for its seed), print its summary, load it through the training
-# loader, train configs/quick.yaml (base -> fine -> normals, a few minutes on 2
-# cores) into experiments/quick and export its deployment bundle.
-#   tools/demo.sh            # 32 samples at 512 px
+# loader, train configs/quick.yaml (base -> fine -> normals, about 10 minutes
+# on 2 cores) into experiments/quick, export its deployment bundle, then
+# reconstruct and evaluate the test split (FaceScape protocol) beside the
+# mean-shape baseline.
+#   tools/demo.sh            # 160 samples at 512 px
 #   RAFARE_DEMO_COUNT=8 tools/demo.sh
 #   RAFARE_DEMO_TRAIN=0 tools/demo.sh   # data only
 set -euo pipefail
@@ -27,14 +29,30 @@ fi
 "$bin" check-dataset "$out"
 
 [ "${RAFARE_DEMO_TRAIN:-1}" = 0 ] && exit 0
-# Training: a finished run is kept; an interrupted one resumes from its last checkpoint.
+# Training: a finished run of the same configs and data is kept; an
+# interrupted one resumes from its last checkpoint; anything else retrains.
 run=experiments/quick
-if [ -f "$run/checkpoints/last" ] && [ ! -f "$run/DONE" ]; then
+stamp=$(cat configs/quick.yaml configs/base.yaml configs/data/embedded.yaml "$out/dataset.yaml" | sha256sum | cut -c1-16)
+if [ -f "$run/DONE" ] && [ "$(cat "$run/DONE")" = "$stamp" ]; then
+  echo "demo: $run already holds the trained quick model"
+elif [ -f "$run/checkpoints/last" ] && [ ! -f "$run/DONE" ] && [ "$(cat "$run/STAMP" 2>/dev/null)" = "$stamp" ]; then
   build/bin/train --config configs/quick.yaml --resume
-elif [ ! -f "$run/DONE" ]; then
+else
   rm -rf "$run"
+  mkdir -p "$run"
+  echo "$stamp" > "$run/STAMP"
   build/bin/train --config configs/quick.yaml
 fi
-touch "$run/DONE"
+echo "$stamp" > "$run/DONE"
 "$bin" export --checkpoint "$run/checkpoints/last" --out "$run/bundle"
 echo "demo: trained model in $run (logs/, tb/, meshes/, checkpoints/), deployment bundle in $run/bundle"
+
+# Image -> mesh for every test image, then the FaceScape protocol beside the mean shape.
+"$bin" evaluate --dataset "$out" --split test --model "$run/bundle" --out "$run/eval"
+awk -F, 'NR > 1 { cd[$1] = $(NF - 3) } END {
+  m = cd["rafare"]; b = cd["mean shape"]
+  if (m == "-" || b == "-") print "demo: a row has no successful image"
+  else printf "demo: CD %s mm against the mean-shape baseline'"'"'s %s mm: %s\n", m, b,
+              (m + 0 < b + 0) ? "the model beats pose alone" : "the model does NOT beat pose alone"
+}' "$run/eval/summary.csv"
+echo "demo: evaluation in $run/eval (results.csv, summary.md/.tex, heatmaps/, renders/)"

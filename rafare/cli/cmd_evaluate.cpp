@@ -120,6 +120,7 @@ int run_evaluate(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   }
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);  // progress lines show up as they happen, also through a pipe
   if (dataset.empty() == benchmark.empty())
     throw Error("give either --dataset DIR (the dataset layout) or --benchmark facescape-wild|facescape-lab");
   if (!benchmark.empty() && (data.empty() || pred_dirs.empty()))
