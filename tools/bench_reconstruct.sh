@@ -20,11 +20,7 @@ img="$data/samples/$id/image.png"
 par="$data/samples/$id/parsing.png"
 
 echo "making a paper-size bundle (configs/base.yaml, one step per stage, batch 1)"
-# Known issue: validating the 512 px normal nets under the default allocator
-# settings (freed pages kept) grows resident memory by about 1.3 GB per image
-# until the OOM killer stops a 24 GB machine; letting jemalloc purge bounds it
-# (peak about 19 GB). See README, "Known issues".
-MALLOC_CONF=dirty_decay_ms:1000,muzzy_decay_ms:1000 "$bin/train" --config configs/base.yaml --work-dir "$tmp/run" "data.root=$data" data.num_workers=0 \
+"$bin/train" --config configs/base.yaml --work-dir "$tmp/run" "data.root=$data" data.num_workers=0 \
   train.base.max_iters=1 train.base.batch_size=1 train.fine.max_iters=1 train.fine.batch_size=1 \
   train.normals.max_iters=1 train.val_period=0 train.checkpoint_period=0 > "$tmp/train.log" 2>&1 ||
   { cat "$tmp/train.log"; exit 1; }

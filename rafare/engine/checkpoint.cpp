@@ -2,8 +2,12 @@
 
 #include <ATen/CPUGeneratorImpl.h>
 #include <ATen/Context.h>
+#include <ATen/ops/from_blob.h>
 #include <torch/nn/module.h>
 #include <torch/optim/optimizer.h>
+#include <caffe2/serialize/inline_container.h>
+#include <torch/csrc/jit/serialization/export.h>
+#include <torch/csrc/jit/serialization/pickler.h>
 #include <torch/serialize.h>
 
 #include <algorithm>
@@ -54,6 +58,24 @@ at::Tensor bytes_tensor(const std::string& bytes) {
   at::Tensor t = at::empty({static_cast<int64_t>(bytes.size())}, at::kByte);
   if (!bytes.empty()) std::memcpy(t.data_ptr(), bytes.data(), bytes.size());
   return t;
+}
+
+// torch::pickle_save's format (the zip torch.load reads), streamed to `out`
+// instead of built in memory: pickle_save holds the whole file in a growing
+// vector (up to twice its size while it reallocates) beside the tensors, which
+// for the paper-size normals checkpoint (4.6 GB) exhausts a 24 GB machine.
+void write_pickle_archive(const c10::IValue& value, std::ostream* out) {
+  std::vector<char> pickle_bytes;  // the object graph only; tensor data goes in records
+  torch::jit::Pickler pickler([&](const char* p, size_t n) { pickle_bytes.insert(pickle_bytes.end(), p, p + n); });
+  pickler.protocol();
+  pickler.pushIValue(value);
+  pickler.stop();
+  caffe2::serialize::PyTorchStreamWriter writer([out](const void* data, size_t n) -> size_t {
+    out->write(static_cast<const char*>(data), static_cast<std::streamsize>(n));
+    return *out ? n : 0;
+  });
+  torch::jit::writeArchiveAndTensors("data", pickle_bytes.data(), pickle_bytes.size(), pickler.tensorData(), writer);
+  writer.writeEndOfFile();
 }
 
 std::string tensor_bytes(const at::Tensor& t) {
@@ -247,8 +269,10 @@ std::string CheckpointManager::save(const Checkpoint& ck) {
   GenericDict modules = new_dict();
   for (const auto& [name, m] : ck.modules) {
     c10::Dict<std::string, at::Tensor> sd;
-    // clone: the file must hold the values at save time, never a view.
-    for (const auto& [key, t] : state_entries(*m)) sd.insert(key, t.detach().to(at::kCPU).clone());
+    // pickle_save below copies the values into the file's bytes at once, so
+    // the live tensors serve (no clone: that would hold every weight twice);
+    // contiguous() keeps a view from dragging its whole storage along.
+    for (const auto& [key, t] : state_entries(*m)) sd.insert(key, t.detach().to(at::kCPU).contiguous());
     modules.insert(name, sd);
   }
   root.insert("modules", modules);
@@ -257,9 +281,18 @@ std::string CheckpointManager::save(const Checkpoint& ck) {
   for (const auto& [name, opt] : ck.optimizers) {
     torch::serialize::OutputArchive archive;
     opt->save(archive);
-    std::ostringstream os;
-    archive.save_to(os);
-    optimizers.insert(name, bytes_tensor(os.str()));
+    // Straight into a growing byte tensor: a stringstream, its str() copy and
+    // the tensor would hold the optimizer state three times (Adam's is twice
+    // the parameters: gigabytes for the pix2pixHD nets).
+    auto buffer = std::make_shared<std::vector<uint8_t>>();
+    archive.save_to([&](const void* data, size_t n) -> size_t {
+      const auto* p = static_cast<const uint8_t*>(data);
+      buffer->insert(buffer->end(), p, p + n);
+      return n;
+    });
+    std::vector<uint8_t>* raw = buffer.get();
+    optimizers.insert(name, at::from_blob(raw->data(), {static_cast<int64_t>(raw->size())},
+                                          [buffer](void*) mutable { buffer.reset(); }, at::kByte));
   }
   root.insert("optimizers", optimizers);
 
@@ -275,7 +308,6 @@ std::string CheckpointManager::save(const Checkpoint& ck) {
   for (const auto& [k, v] : s.metadata) std::visit([&](const auto& x) { metadata.insert(k, x); }, v);
   root.insert("metadata", metadata);
 
-  const std::vector<char> bytes = torch::pickle_save(root);
 
   std::error_code ec;
   fs::create_directories(dir_, ec);
@@ -288,7 +320,7 @@ std::string CheckpointManager::save(const Checkpoint& ck) {
   write_atomically(path, [&](const std::string& tmp) {
     std::ofstream out(tmp, std::ios::binary);
     if (!out) throw Error("cannot open '" + tmp + "' for writing: " + std::strerror(errno));
-    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    write_pickle_archive(root, &out);
     out.flush();
     if (!out) throw Error("cannot write checkpoint '" + tmp + "': " + std::strerror(errno));
     out.close();

@@ -176,6 +176,9 @@ TEST(SdfMlp, PifuOccupancyHead) {
     EXPECT_EQ(mlp->layers[i]->weight.size(1), ins[i]);
     EXPECT_TRUE(has_key(*mlp, "conv" + std::to_string(i) + ".weight"));
   }
+  // Seeded weights and inputs: an unseeded draw can push a float sigmoid to exactly 1.
+  rn::init_weights(*mlp, 7);
+  torch::manual_seed(7);
   const at::Tensor out = mlp->forward(at::randn({50, 257}) * 10);
   EXPECT_TRUE((out > 0).all().item<bool>() && (out < 1).all().item<bool>());
   expect_mentions(error_of([&] { mlp->forward(at::randn({5, 256})); }), {"SdfMlp input", "[M, 257]", "[5, 256]"});
