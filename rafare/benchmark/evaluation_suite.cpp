@@ -2,7 +2,6 @@
 
 #include <cmath>
 #include <cstdio>
-#include <cstring>
 #include <filesystem>
 #include <limits>
 #include <nlohmann/json.hpp>
@@ -29,27 +28,10 @@ void require_file(const std::string& path, const std::string& what) {
   if (!fs::is_regular_file(path)) throw Error(path + ": missing file (" + what + ")");
 }
 
-// An .npy of float32 or float64 with the given shape, as doubles.
+// A predef array of the benchmark: float32 or float64 of the given shape.
 std::vector<double> read_doubles(const std::string& path, const std::vector<int64_t>& shape) {
   require_file(path, "a predef array of the FaceScape benchmark");
-  const NpyArray a = read_npy(path);
-  if (a.descr != "<f8" && a.descr != "<f4")
-    throw Error(path + ": NPY dtype is '" + a.descr + "', expected '<f8' or '<f4'");
-  if (a.shape != shape)
-    throw Error(path + ": NPY shape is " + shape_string(a.shape) + ", expected " + shape_string(shape));
-  std::vector<double> out(static_cast<size_t>(a.numel()));
-  for (size_t i = 0; i < out.size(); ++i) {
-    if (a.descr == "<f8") {
-      double v;
-      std::memcpy(&v, a.bytes.data() + 8 * i, 8);
-      out[i] = v;
-    } else {
-      float v;
-      std::memcpy(&v, a.bytes.data() + 4 * i, 4);
-      out[i] = v;
-    }
-  }
-  return out;
+  return read_npy_as_double(path, nullptr, shape);
 }
 
 Eigen::Matrix3d matrix_at(const std::vector<double>& a, size_t k) {

@@ -71,24 +71,48 @@ NpyArray parse_npy(const std::string& bytes, const std::string& name) {
 
 NpyArray read_npy(const std::string& path) { return parse_npy(read_file(path), path); }
 
+namespace {
+void check_shape(const NpyArray& a, const std::string& path, const std::vector<int64_t>& expected) {
+  if (expected.empty()) return;
+  bool ok = expected.size() == a.shape.size();
+  for (size_t i = 0; ok && i < expected.size(); ++i) ok = expected[i] < 0 || expected[i] == a.shape[i];
+  if (ok) return;
+  std::string e = "[";
+  for (size_t i = 0; i < expected.size(); ++i)
+    e += (i ? ", " : "") + (expected[i] < 0 ? std::string("N") : std::to_string(expected[i]));
+  throw Error(path + ": NPY shape is " + shape_string(a.shape) + ", expected " + e + "]");
+}
+}  // namespace
+
 template <class T>
 std::vector<T> read_npy_as(const std::string& path, std::vector<int64_t>* shape_out,
                            const std::vector<int64_t>& expected) {
   NpyArray a = read_npy(path);
   if (a.descr != NpyDtype<T>::descr)
     throw Error(path + ": NPY dtype is '" + a.descr + "', expected '" + NpyDtype<T>::descr + "'");
-  if (!expected.empty()) {
-    bool ok = expected.size() == a.shape.size();
-    for (size_t i = 0; ok && i < expected.size(); ++i) ok = expected[i] < 0 || expected[i] == a.shape[i];
-    if (!ok) {
-      std::string e = "[";
-      for (size_t i = 0; i < expected.size(); ++i)
-        e += (i ? ", " : "") + (expected[i] < 0 ? std::string("N") : std::to_string(expected[i]));
-      throw Error(path + ": NPY shape is " + shape_string(a.shape) + ", expected " + e + "]");
-    }
-  }
+  check_shape(a, path, expected);
   std::vector<T> out(static_cast<size_t>(a.numel()));
   if (!out.empty()) std::memcpy(out.data(), a.bytes.data(), a.bytes.size());
+  if (shape_out) *shape_out = a.shape;
+  return out;
+}
+
+std::vector<double> read_npy_as_double(const std::string& path, std::vector<int64_t>* shape_out,
+                                       const std::vector<int64_t>& expected) {
+  NpyArray a = read_npy(path);
+  if (a.descr != "<f8" && a.descr != "<f4")
+    throw Error(path + ": NPY dtype is '" + a.descr + "', expected '<f4' or '<f8'");
+  check_shape(a, path, expected);
+  std::vector<double> out(static_cast<size_t>(a.numel()));
+  for (size_t i = 0; i < out.size(); ++i) {
+    if (a.descr == "<f8") {
+      std::memcpy(&out[i], a.bytes.data() + 8 * i, 8);
+    } else {
+      float f;
+      std::memcpy(&f, a.bytes.data() + 4 * i, 4);
+      out[i] = f;
+    }
+  }
   if (shape_out) *shape_out = a.shape;
   return out;
 }

@@ -34,6 +34,11 @@ template <class T>
 std::vector<T> read_npy_as(const std::string& path, std::vector<int64_t>* shape_out = nullptr,
                            const std::vector<int64_t>& expected_shape = {});
 
+// A float32 or float64 array as doubles (arrays made by others: numpy's
+// default is float64, many tools write float32); shape check as above.
+std::vector<double> read_npy_as_double(const std::string& path, std::vector<int64_t>* shape_out = nullptr,
+                                       const std::vector<int64_t>& expected_shape = {});
+
 // Writes data (numel = product of shape) atomically.
 template <class T>
 void write_npy(const std::string& path, const T* data, const std::vector<int64_t>& shape);

@@ -2,7 +2,6 @@
 
 #include <cmath>
 #include <cstdio>
-#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -85,21 +84,9 @@ Eigen::MatrixXd read_text(const std::string& path, bool pts) {
 Eigen::MatrixXd read_landmarks(const std::string& path) {
   if (!std::filesystem::is_regular_file(path)) throw Error(path + ": missing landmark file");
   if (ends_with(path, ".npy")) {
-    const NpyArray a = read_npy(path);
-    if (a.shape.size() != 2 || a.shape[1] != 2 || a.shape[0] < 1)
-      throw Error(path + ": NPY shape is " + shape_string(a.shape) + ", expected [N, 2]");
-    std::vector<double> xy(static_cast<size_t>(a.numel()));
-    for (size_t i = 0; i < xy.size(); ++i) {
-      if (a.descr == "<f8") {
-        std::memcpy(&xy[i], a.bytes.data() + 8 * i, 8);
-      } else if (a.descr == "<f4") {
-        float f;
-        std::memcpy(&f, a.bytes.data() + 4 * i, 4);
-        xy[i] = f;
-      } else {
-        throw Error(path + ": NPY dtype is '" + a.descr + "', expected '<f4' or '<f8'");
-      }
-    }
+    std::vector<int64_t> shape;
+    const std::vector<double> xy = read_npy_as_double(path, &shape, {-1, 2});
+    if (shape[0] < 1) throw Error(path + ": NPY shape is " + shape_string(shape) + ", expected [N, 2] with N >= 1");
     return to_matrix(xy);
   }
   return read_text(path, ends_with(path, ".pts"));

@@ -158,6 +158,20 @@ TEST(Npy, WrongDtypeOrShapeNamesTheFile) {
   EXPECT_EQ(read_npy_as<int64_t>(p, nullptr, {-1, 3}).size(), 6u);
 }
 
+TEST(Npy, ReadAsDoubleTakesFloat32AndFloat64) {
+  TempDir d;
+  const std::string f4 = d.path("a.npy"), f8 = d.path("b.npy"), i8 = d.path("c.npy");
+  write_npy(f4, std::vector<float>{0.5f, -2.25f, 3.f, 1e-3f}, {2, 2});
+  write_npy(f8, std::vector<double>{0.1, -2.25, 3.0, 1e-300}, {2, 2});
+  write_npy(i8, std::vector<int64_t>{1, 2}, {2});
+  std::vector<int64_t> shape;
+  EXPECT_EQ(read_npy_as_double(f4, &shape, {-1, 2}), (std::vector<double>{0.5, -2.25, 3.0, static_cast<double>(1e-3f)}));
+  EXPECT_EQ(shape, (std::vector<int64_t>{2, 2}));
+  EXPECT_EQ(read_npy_as_double(f8), (std::vector<double>{0.1, -2.25, 3.0, 1e-300}));
+  expect_mentions(error_of([&] { read_npy_as_double(i8); }), {i8, "'<i8'", "expected '<f4' or '<f8'"});
+  expect_mentions(error_of([&] { read_npy_as_double(f4, nullptr, {4}); }), {f4, "[2, 2]", "expected [4]"});
+}
+
 TEST(Npy, CorruptFilesNameTheFile) {
   TempDir d;
   const std::string not_npy = d.path("not.npy");
