@@ -33,9 +33,9 @@ constexpr int kGeneratorVersion = 2;
 // The id of sample i: zero-padded to six digits.
 std::string sample_id(int i);
 
-// Seconds spent per stage, summed over samples (threads run samples in parallel).
+// Seconds spent per stage (shape: the random face scene, texture and pose included), summed over samples (threads run samples in parallel).
 struct StageTimes {
-  double shape = 0, texture = 0, render = 0, write_images = 0, write_mesh = 0, band = 0, box_filter = 0, write_samples = 0;
+  double shape = 0, render = 0, write_images = 0, write_mesh = 0, band = 0, box_filter = 0, write_samples = 0;
   std::string to_string() const;
 };
 
