@@ -17,10 +17,10 @@ rafare_layer(rafare_dataset dataset rafare_face)
 # benchmark: the FaceScape evaluation protocol and its tables (no torch).
 rafare_layer(rafare_benchmark benchmark rafare_dataset)
 # synth: the pseudo-pair synthesis pipeline's geometric stages (no torch).
-rafare_layer(rafare_synth synth rafare_face)
+rafare_layer(rafare_synth synth rafare_dataset)
 target_link_libraries(rafare_synth PUBLIC ${OpenCV_LIBS})
 
-set(cli_libs rafare_dataset rafare_benchmark)
+set(cli_libs rafare_dataset rafare_benchmark rafare_synth)
 if(RAFARE_WITH_TORCH)
   rafare_layer(rafare_data data rafare_dataset ${TORCH_LIBRARIES})
   target_precompile_headers(rafare_data PRIVATE ${PROJECT_SOURCE_DIR}/rafare/core/torch_pch.h)

@@ -15,6 +15,14 @@ namespace rafare::render {
 
 Eigen::Matrix3d head_rotation(double yaw_deg, double pitch_deg, double roll_deg = 0.0);
 
+struct HeadAngles {
+  double yaw = 0, pitch = 0, roll = 0;  // degrees
+};
+// The inverse of head_rotation for a rotation matrix R: pitch in [-90, 90],
+// yaw and roll in (-180, 180]; head_rotation(angles) == R up to rounding
+// (at pitch +-90, gimbal lock, roll is 0 and yaw takes the whole turn).
+HeadAngles head_angles(const Eigen::Matrix3d& R);
+
 // Vertices become R v and normals R n; all other attributes are kept.
 geometry::TriangleMesh rotated(const geometry::TriangleMesh& mesh, const Eigen::Matrix3d& R);
 

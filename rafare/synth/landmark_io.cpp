@@ -7,6 +7,7 @@
 #include <sstream>
 #include <vector>
 
+#include "rafare/core/atomic_file.h"
 #include "rafare/core/error.h"
 #include "rafare/core/npy.h"
 
@@ -102,6 +103,17 @@ void check_landmarks_in_image(const Eigen::MatrixXd& l, int width, int height, c
       throw Error(path + buf);
     }
   }
+}
+
+void write_pts(const std::string& path, const Eigen::MatrixXd& landmarks) {
+  if (landmarks.cols() != 2) throw Error(path + ": landmarks must be N x 2 to write a .pts file");
+  std::string text = "version: 1\nn_points: " + std::to_string(landmarks.rows()) + "\n{\n";
+  char line[96];
+  for (Eigen::Index k = 0; k < landmarks.rows(); ++k) {
+    std::snprintf(line, sizeof line, "%.4f %.4f\n", landmarks(k, 0), landmarks(k, 1));
+    text += line;
+  }
+  write_file_atomically(path, text + "}\n");
 }
 
 }  // namespace rafare::synth

@@ -13,6 +13,10 @@ namespace rafare::synth {
 // the NPY shape / dtype) at fault.
 Eigen::MatrixXd read_landmarks(const std::string& path);
 
+// Writes an iBUG .pts file (atomically): "version: 1", "n_points: N", "{",
+// N lines "x y" (pixels, column then row), "}".
+void write_pts(const std::string& path, const Eigen::MatrixXd& landmarks);
+
 // Throws rafare::Error naming `path`, the landmark index and its position if
 // one lies outside the image [0, width - 1] x [0, height - 1] or is not finite.
 void check_landmarks_in_image(const Eigen::MatrixXd& landmarks, int width, int height, const std::string& path);

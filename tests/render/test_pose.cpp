@@ -42,3 +42,20 @@ TEST(Pose, RotatedMovesVerticesAndNormals) {
   EXPECT_EQ(r.faces, m.faces);
   EXPECT_EQ(r.face_labels, m.face_labels);
 }
+
+TEST(Pose, HeadAnglesInvertHeadRotation) {
+  for (double yaw : {-170.0, -90.0, -30.0, 0.0, 12.5, 89.0, 179.0})
+    for (double pitch : {-80.0, -30.0, 0.0, 45.0, 89.0})
+      for (double roll : {-150.0, -15.0, 0.0, 7.0, 120.0}) {
+        const rafare::render::HeadAngles a = rafare::render::head_angles(rafare::render::head_rotation(yaw, pitch, roll));
+        EXPECT_NEAR(a.yaw, yaw, 1e-9);
+        EXPECT_NEAR(a.pitch, pitch, 1e-9);
+        EXPECT_NEAR(a.roll, roll, 1e-9);
+      }
+  // Gimbal lock: the angles are not unique, the matrix is.
+  for (double pitch : {-90.0, 90.0}) {
+    const Eigen::Matrix3d R = rafare::render::head_rotation(40, pitch, 25);
+    const rafare::render::HeadAngles a = rafare::render::head_angles(R);
+    EXPECT_TRUE(rafare::render::head_rotation(a.yaw, a.pitch, a.roll).isApprox(R, 1e-9));
+  }
+}
