@@ -30,7 +30,7 @@ if(RAFARE_WITH_TORCH)
   target_precompile_headers(rafare_nn PRIVATE ${PROJECT_SOURCE_DIR}/rafare/core/torch_pch.h)
   rafare_layer(rafare_models models rafare_nn rafare_geometry)
   target_precompile_headers(rafare_models PRIVATE ${PROJECT_SOURCE_DIR}/rafare/core/torch_pch.h)
-  rafare_layer(rafare_engine engine rafare_models rafare_data)
+  rafare_layer(rafare_engine engine rafare_models rafare_data rafare_synth)
   target_precompile_headers(rafare_engine PRIVATE ${PROJECT_SOURCE_DIR}/rafare/core/torch_pch.h)
   # eval: image-to-mesh reconstruction and evaluation (joins engine and geometry).
   rafare_layer(rafare_eval eval rafare_engine)
@@ -40,7 +40,7 @@ endif()
 
 file(GLOB cli_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
 # Commands that need torch (listed here) are left out of a build without it.
-set(cli_torch_srcs cmd_check_dataset.cpp cmd_export.cpp cmd_import.cpp cmd_reconstruct.cpp)
+set(cli_torch_srcs cmd_check_dataset.cpp cmd_export.cpp cmd_import.cpp cmd_reconstruct.cpp cmd_train_synth.cpp)
 if(NOT RAFARE_WITH_TORCH)
   foreach(f ${cli_torch_srcs})
     list(FILTER cli_srcs EXCLUDE REGEX "/${f}$")

@@ -5,6 +5,9 @@
 
 #include "rafare/cli/command.h"
 #include "rafare/synth/synthesize.h"
+#ifdef RAFARE_WITH_TORCH
+#include "rafare/engine/synth_nets.h"
+#endif
 
 namespace {
 
@@ -31,12 +34,24 @@ int run_synthesize(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--debug-dir", o.debug_dir, "write every stage's intermediate image here");
   app.add_flag("--overwrite", o.overwrite, "replace an existing dataset in --out");
+  std::string parser, complement, inpaint, device = "cpu";
+#ifdef RAFARE_WITH_TORCH
+  app.add_option("--parser", parser, "parsing network checkpoint (train-synth --task parsing) instead of --host-parsing");
+  app.add_option("--complement", complement, "complementing network checkpoint (fills eyes and mouth)");
+  app.add_option("--inpaint", inpaint, "inpainting network checkpoint (the complete face on the blend region)");
+  app.add_option("--device", device, "device of the networks: cpu, cuda or cuda:N")->capture_default_str();
+#endif
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   }
   rafare::synth::SynthesisStages stages;
+#ifdef RAFARE_WITH_TORCH
+  stages = rafare::synthesis_stages(parser, complement, inpaint, device);
+  // The networks use the cores; pairs then run one at a time unless told otherwise.
+  if ((stages.parse || stages.complement || stages.inpaint) && o.jobs == 0) o.jobs = 1;
+#endif
   const auto s = rafare::synth::synthesize_dataset(o, stages, [](int done, int count) {
     std::fprintf(stderr, "\rsynthesize: %d/%d pairs", done, count);
     if (done == count) std::fprintf(stderr, "\n");

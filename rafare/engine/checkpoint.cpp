@@ -54,12 +54,6 @@ std::vector<std::pair<std::string, at::Tensor>> state_entries(const torch::nn::M
   return out;
 }
 
-at::Tensor bytes_tensor(const std::string& bytes) {
-  at::Tensor t = at::empty({static_cast<int64_t>(bytes.size())}, at::kByte);
-  if (!bytes.empty()) std::memcpy(t.data_ptr(), bytes.data(), bytes.size());
-  return t;
-}
-
 // torch::pickle_save's format (the zip torch.load reads), streamed to `out`
 // instead of built in memory: pickle_save holds the whole file in a growing
 // vector (up to twice its size while it reallocates) beside the tensors, which

@@ -1,0 +1,106 @@
+#include "rafare/synth/synthesize.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "rafare/core/error.h"
+#include "rafare/synth/host_set.h"
+#include "../temp_dir.h"
+
+namespace fs = std::filesystem;
+
+namespace rafare::synth {
+namespace {
+
+std::string read(const std::string& p) {
+  std::ifstream f(p);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+SynthesizeOptions options(const rafare::testing::TempDir& dir) {
+  SynthesizeOptions o;
+  o.hosts = dir.path("hosts/images");
+  o.landmarks = dir.path("hosts/landmarks");
+  o.host_parsing = dir.path("hosts/parsing");
+  o.textures = dir.path("hosts/textures");
+  o.out = dir.path("pairs");
+  o.pair.resolution = 128;
+  o.sampling = {64, 0.06, 2000};
+  o.subdivision = 1;
+  return o;
+}
+
+// A host folder with four good hosts, one without landmarks and one whose
+// landmarks leave the image: four pairs in the dataset layout, two report
+// rows that say why, no temporary folder left.
+TEST(Synthesize, WritesTheDatasetLayoutAndReportsSkippedHosts) {
+  rafare::testing::TempDir dir("rafare_synthesize");
+  HostSetOptions h;
+  h.out = dir.path("hosts");
+  h.count = 6;
+  h.resolution = 160;
+  h.textures = 2;
+  make_host_set(h);
+  fs::remove(dir.path("hosts/landmarks/000002.pts"));
+  {
+    std::ofstream f(dir.path("hosts/landmarks/000004.txt"));
+    for (int k = 0; k < 68; ++k) f << 400 + k << " 10\n";
+  }
+  fs::remove(dir.path("hosts/landmarks/000004.pts"));
+  const SynthesizeSummary s = synthesize_dataset(options(dir), {});
+  EXPECT_EQ(s.attempted, 6);
+  EXPECT_EQ(s.made, 4);
+  std::vector<std::string> samples;
+  for (const auto& e : fs::directory_iterator(dir.path("pairs/samples"))) samples.push_back(e.path().filename().string());
+  std::sort(samples.begin(), samples.end());
+  EXPECT_EQ(samples, (std::vector<std::string>{"000000", "000001", "000003", "000005"}));
+  for (const char* f : {"image.png", "parsing.png", "normal_front.png", "normal_back.png", "mesh.obj", "mesh_labels.npy",
+                        "sdf_samples.npy", "meta.json"})
+    EXPECT_TRUE(fs::is_regular_file(dir.path(std::string("pairs/samples/000003/") + f))) << f;
+  const std::string report = read(dir.path("pairs/synthesis_report.csv"));
+  EXPECT_NE(report.find("2,000002,skipped,,,no landmark file"), std::string::npos) << report;
+  EXPECT_NE(report.find("4,000004,skipped,,,"), std::string::npos) << report;
+  EXPECT_NE(report.find("lies outside the 160x160 image"), std::string::npos) << report;
+  EXPECT_NE(read(dir.path("pairs/dataset.yaml")).find("count: 4"), std::string::npos);
+  EXPECT_EQ(read(dir.path("pairs/splits/test.txt")), "000005\n");
+  // A second run refuses to overwrite.
+  EXPECT_THROW(synthesize_dataset(options(dir), {}), Error);
+}
+
+TEST(Synthesize, BadOptionsNameTheFlag) {
+  rafare::testing::TempDir dir("rafare_synthesize_bad");
+  SynthesizeOptions o = options(dir);
+  auto message = [&](const SynthesizeOptions& opt) {
+    try {
+      synthesize_dataset(opt, {});
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_NE(message(o).find("--hosts"), std::string::npos);  // the folder does not exist
+  HostSetOptions h;
+  h.out = dir.path("hosts");
+  h.count = 1;
+  h.resolution = 96;
+  h.textures = 1;
+  make_host_set(h);
+  SynthesizeOptions no_parsing = o;
+  no_parsing.host_parsing = "";
+  EXPECT_NE(message(no_parsing).find("--host-parsing"), std::string::npos);
+  SynthesizeOptions no_textures = o;
+  no_textures.textures = dir.path("hosts/images/missing");
+  EXPECT_NE(message(no_textures).find("--textures"), std::string::npos);
+  SynthesizeOptions res = o;
+  res.pair.resolution = 8;
+  EXPECT_NE(message(res).find("--resolution"), std::string::npos);
+  EXPECT_FALSE(fs::exists(dir.path("pairs/dataset.yaml")));
+}
+
+}  // namespace
+}  // namespace rafare::synth
