@@ -18,7 +18,8 @@ int run_import(int argc, char** argv) {
   CLI::App app("Map a released PyTorch state dict onto one of our networks and write a weights-only checkpoint\n"
                "(train --load-from CKPT). --map rafare: RAFaRe's checkpoint dict (model_state_dict) or a bare state\n"
                "dict of f_base / f_fine, through the released key table; --map pix2pixhd: pix2pixHD's\n"
-               "latest_net_G.pth (identical keys) for normal_front / normal_back. The network is built from\n"
+               "latest_net_G.pth (identical keys) for normal_front / normal_back; --map bisenet: face-parsing.PyTorch's\n"
+               "79999_iter.pth as a parsing checkpoint for `synthesize --parser`. The network is built from\n"
                "--config (+ key.path=value overrides), by default the paper's sizes.\n"
                "  rafare import --state-dict base.pth --map rafare --out base_import.pt\n"
                "  rafare import --state-dict latest_net_G.pth --map pix2pixhd --module normal_back --out nb.pt",
@@ -26,7 +27,7 @@ int run_import(int argc, char** argv) {
   std::string pth, map, module, out;
   rafare::ImportOptions options;
   app.add_option("--state-dict", pth, "torch.save'd file (zip format)")->required();
-  app.add_option("--map", map, "key map: rafare | pix2pixhd")->required();
+  app.add_option("--map", map, "key map: rafare | pix2pixhd | bisenet")->required();
   app.add_option("--module", module,
                  "our module: base | fine (rafare; default base), normal_front | normal_back (pix2pixhd; default "
                  "normal_front)");

@@ -1,4 +1,5 @@
 #include "rafare/engine/model_bundle.h"
+#include "rafare/engine/synth_nets.h"
 
 #include <stdlib.h>
 
@@ -262,7 +263,7 @@ ExportReport export_bundle(const std::string& checkpoint, const std::string& out
 // --- import ------------------------------------------------------------------
 
 const std::vector<std::string>& import_maps() {
-  static const std::vector<std::string> maps{"rafare", "pix2pixhd"};
+  static const std::vector<std::string> maps{"rafare", "pix2pixhd", "bisenet"};
   return maps;
 }
 
@@ -583,6 +584,16 @@ ImportReport import_state_dict(const std::string& pth, const std::string& map, c
   const auto& maps = import_maps();
   if (std::find(maps.begin(), maps.end(), map) == maps.end())
     throw Error("unknown --map '" + map + "'; valid maps: " + join_names(maps));
+  if (map == "bisenet") {
+    if (!module_name.empty() && module_name != "parsing")
+      throw Error("--module '" + module_name + "' does not fit --map bisenet; valid modules: parsing");
+    ImportReport report;
+    report.module = "parsing";
+    report.source = "bare state dict";
+    report.checkpoint = out_checkpoint;
+    report.mapped = import_bisenet_state_dict(pth, out_checkpoint);
+    return report;
+  }
   const bool rafare_map = map == "rafare";
   const std::string name = !module_name.empty() ? module_name : rafare_map ? "base" : "normal_front";
   const std::set<std::string>& allowed = rafare_map ? kSdfModules : kNormalModules;

@@ -10,6 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <random>
+#include <set>
 #include <sstream>
 
 #include "rafare/core/error.h"
@@ -18,6 +19,7 @@
 #include "rafare/dataset/split_file.h"
 #include "rafare/engine/checkpoint.h"
 #include "rafare/engine/hooks.h"
+#include "rafare/engine/model_bundle.h"
 #include "rafare/nn/bisenet.h"
 #include "rafare/nn/pix2pixhd.h"
 #include "rafare/render/image_resize.h"
@@ -415,6 +417,54 @@ cv::Mat SynthNet::inpaint(const cv::Mat& face, const cv::Mat& region) const {
   if (impl_->o.task != SynthTask::kInpaint)
     throw Error("SynthNet::inpaint: the network is a " + to_string(impl_->o.task) + " network");
   return impl_->correct(face, region, true);
+}
+
+std::vector<std::string> import_bisenet_state_dict(const std::string& pth, const std::string& out_checkpoint, int resolution) {
+  const auto given = read_torch_state_dict(pth);
+  SynthNetOptions o;
+  o.task = SynthTask::kParsing;
+  o.resolution = resolution;
+  o.data = "imported from " + pth;
+  rafare::validate(o);
+  auto net = make_synth_net(o);
+  std::map<std::string, at::Tensor> ours;
+  for (const auto& p : net->named_parameters()) ours.emplace(p.key(), p.value());
+  for (const auto& b : net->named_buffers()) ours.emplace(b.key(), b.value());
+  std::set<std::string> seen;
+  std::vector<std::string> loaded;
+  {
+    at::NoGradGuard no_grad;
+    for (const auto& [k, t] : given) {
+      auto it = ours.find(k);
+      if (it == ours.end()) throw Error(pth + ": key '" + k + "' is not a BiSeNet key (expected face-parsing.PyTorch's names)");
+      if (it->second.sizes() != t.sizes())
+        throw Error(pth + ": '" + k + "' has shape " + c10::str(t.sizes()) + ", BiSeNet's is " + c10::str(it->second.sizes()));
+      it->second.copy_(t.to(it->second.scalar_type()));
+      seen.insert(k);
+      loaded.push_back(k);
+    }
+  }
+  for (const auto& [k, t] : ours)
+    if (!seen.count(k)) throw Error(pth + ": BiSeNet's key '" + k + "' is missing from the file");
+  const fs::path out(out_checkpoint);
+  const fs::path scratch = (out.parent_path().empty() ? fs::path(".") : out.parent_path()) / ("." + out.filename().string() + ".import.tmp");
+  std::error_code ec;
+  fs::remove_all(scratch, ec);
+  Checkpoint ck;
+  ck.state.stage = "import";
+  ck.state.config_yaml = to_yaml(o);
+  ck.state.metadata["imported_from"] = fs::absolute(pth).lexically_normal().string();
+  ck.state.metadata["import_map"] = std::string("bisenet");
+  ck.modules[kModule] = net.get();
+  try {
+    const std::string written = CheckpointManager(scratch.string(), 0).save(ck);
+    fs::rename(written, out);
+  } catch (...) {
+    fs::remove_all(scratch, ec);
+    throw;
+  }
+  fs::remove_all(scratch, ec);
+  return loaded;
 }
 
 synth::SynthesisStages synthesis_stages(const std::string& parser, const std::string& complement,

@@ -28,6 +28,7 @@
 #include <memory>
 #include <opencv2/core.hpp>
 #include <string>
+#include <vector>
 
 #include "rafare/engine/train_loop.h"
 #include "rafare/synth/pseudo_pair.h"
@@ -105,6 +106,14 @@ class SynthNet {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+// `rafare import --map bisenet`: face-parsing.PyTorch's state dict (e.g.
+// 79999_iter.pth, a torch.save'd {key: tensor}; read by
+// read_torch_state_dict, model_bundle.h) as a parsing checkpoint at
+// `resolution` (512, the reference's input size) that --parser takes.
+// Strict: a missing, unexpected or differently shaped key is an error naming
+// the file and the key; nothing is written then. Returns the keys loaded.
+std::vector<std::string> import_bisenet_state_dict(const std::string& pth, const std::string& out_checkpoint, int resolution = 512);
 
 // The chain's stages from checkpoints ("" = the stage is not run). Each
 // checkpoint must be of the stage's task (an error names the file and its task).
