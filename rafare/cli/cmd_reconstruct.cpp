@@ -7,12 +7,14 @@
 
 #include <cstdio>
 #include <fstream>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include "rafare/cli/command.h"
 #include "rafare/core/error.h"
+#include "rafare/engine/synth_nets.h"
 #include "rafare/eval/reconstructor.h"
 #include "rafare/geometry/mesh_io.h"
 #include "rafare/render/image_resize.h"
@@ -43,19 +45,21 @@ struct Job {
   std::string image, parsing, out;
 };
 
-void run_one(rafare::eval::Reconstructor& rec, const Job& job, const rafare::eval::ReconstructOptions& options) {
+void run_one(rafare::eval::Reconstructor& rec, const Job& job, const rafare::eval::ReconstructOptions& options,
+             const rafare::SynthNet* parser) {
   check_out(job.out, "");
-  if (job.parsing.empty())
+  if (job.parsing.empty() && !parser)
     throw Error("image '" + job.image +
-                "': a face parsing map is required (--parsing P.png, CelebAMask-HQ labels 0..18, 8-bit): rafare has "
-                "no parsing network yet");
+                "': a face parsing is required: --parsing P.png (CelebAMask-HQ labels 0..18, 8-bit) or --parser CKPT "
+                "(a parsing network: rafare train-synth --task parsing, or rafare import --map bisenet)");
   const cv::Mat image = cv::imread(job.image, cv::IMREAD_COLOR);
   if (image.empty()) throw Error("cannot read image '" + job.image + "' (expected a PNG or JPEG)");
-  const cv::Mat parsing = cv::imread(job.parsing, cv::IMREAD_UNCHANGED);
+  const cv::Mat parsing = job.parsing.empty() ? parser->parse(rafare::render::center_square(image).clone())
+                                              : cv::imread(job.parsing, cv::IMREAD_UNCHANGED);
   if (parsing.empty()) throw Error("cannot read parsing map '" + job.parsing + "'");
   if (parsing.type() != CV_8UC1)
     throw Error("parsing map '" + job.parsing + "': expected an 8-bit single-channel PNG of labels 0..18");
-  if (parsing.size() != image.size())
+  if (parsing.size() != rafare::render::center_square(image).size() && parsing.size() != image.size())
     throw Error("parsing map '" + job.parsing + "' is " + std::to_string(parsing.cols) + "x" +
                 std::to_string(parsing.rows) + " but image '" + job.image + "' is " + std::to_string(image.cols) + "x" +
                 std::to_string(image.rows) + "; expected the same size");
@@ -82,7 +86,8 @@ int run_reconstruct(int argc, char** argv) {
                "largest component. A non-square image is centre-cropped to square, then resized to the model's\n"
                "data.resolution.\n"
                "  rafare reconstruct --model bundle/ --image face.png --parsing face_parsing.png --out face.obj\n"
-               "  rafare reconstruct --model bundle/ --list jobs.txt   (lines: IMAGE PARSING OUT)",
+               "  rafare reconstruct --model bundle/ --image face.png --parser parsing_net/ --out face.obj\n"
+               "  rafare reconstruct --model bundle/ --list jobs.txt   (lines: IMAGE PARSING OUT, or IMAGE OUT with --parser)",
                argv[0]);
   std::string model, device = "cpu", list;
   Job job;
@@ -90,7 +95,10 @@ int run_reconstruct(int argc, char** argv) {
   bool dense = false, no_fine = false, no_normals = false;
   app.add_option("--model", model, "bundle folder (rafare export)")->required();
   app.add_option("--image", job.image, "input image (PNG/JPEG)");
-  app.add_option("--parsing", job.parsing, "face parsing map: 8-bit PNG of CelebAMask-HQ labels (required)");
+  app.add_option("--parsing", job.parsing, "face parsing map: 8-bit PNG of CelebAMask-HQ labels");
+  std::string parser_path;
+  app.add_option("--parser", parser_path,
+                 "a parsing network (train-synth --task parsing, or import --map bisenet) instead of --parsing");
   app.add_option("--out", job.out, "output mesh, .obj or .ply");
   app.add_option("--list", list, "batch: a file of lines 'IMAGE PARSING OUT' ('#' starts a comment)");
   app.add_option("--resolution", o.resolution, "SDF grid resolution R")->capture_default_str();
@@ -122,8 +130,14 @@ int run_reconstruct(int argc, char** argv) {
       Job j;
       std::string extra;
       if (!(ss >> j.image)) continue;
-      if (!(ss >> j.parsing >> j.out) || (ss >> extra))
-        throw Error("--list '" + list + "', line " + std::to_string(n) + ": expected 'IMAGE PARSING OUT'");
+      std::string second, third;
+      if (!(ss >> second)) throw Error("--list '" + list + "', line " + std::to_string(n) + ": expected 'IMAGE [PARSING] OUT'");
+      if (ss >> third) {
+        j.parsing = second, j.out = third;
+      } else {
+        j.out = second;  // no parsing column: --parser parses
+      }
+      if (ss >> extra) throw Error("--list '" + list + "', line " + std::to_string(n) + ": expected 'IMAGE [PARSING] OUT'");
       check_out(j.out, "--list '" + list + "', line " + std::to_string(n) + ": ");
       jobs.push_back(j);
     }
@@ -132,22 +146,29 @@ int run_reconstruct(int argc, char** argv) {
     if (job.image.empty()) throw Error("give --image (with --parsing and --out) or --list");
     if (job.out.empty()) throw Error("--out is required with --image");
     check_out(job.out, "--out: ");
-    if (job.parsing.empty())
-      throw Error("--parsing is required: rafare has no face parsing network yet, so give the image's parsing map "
-                  "(8-bit PNG of CelebAMask-HQ labels 0..18)");
+    if (job.parsing.empty() && parser_path.empty())
+      throw Error("--parsing or --parser is required: give the image's parsing map (8-bit PNG of CelebAMask-HQ labels "
+                  "0..18) or a parsing network checkpoint (rafare train-synth --task parsing, rafare import --map bisenet)");
     jobs.push_back(job);
   }
 
+  std::optional<rafare::SynthNet> parser;
+  if (!parser_path.empty()) {
+    parser.emplace(rafare::SynthNet::load(parser_path, device));
+    if (parser->task() != rafare::SynthTask::kParsing)
+      throw Error("--parser '" + parser_path + "' is a " + rafare::to_string(parser->task()) + " network, expected a parsing network");
+  }
+  const rafare::SynthNet* p = parser ? &*parser : nullptr;
   rafare::eval::Reconstructor rec(model, device);
   if (jobs.size() == 1) {
-    run_one(rec, jobs[0], o);
+    run_one(rec, jobs[0], o, p);
     return 0;
   }
   // Batch: one bad item is reported and the others still run.
   int failed = 0;
   for (const Job& j : jobs) {
     try {
-      run_one(rec, j, o);
+      run_one(rec, j, o, p);
     } catch (const Error& e) {
       ++failed;
       std::fprintf(stderr, "rafare reconstruct: %s: %s\n", j.image.c_str(), e.what());
@@ -159,4 +180,4 @@ int run_reconstruct(int argc, char** argv) {
 
 }  // namespace
 
-RAFARE_COMMAND(reconstruct, "image + face parsing -> mesh with an exported model bundle", run_reconstruct);
+RAFARE_COMMAND(reconstruct, "image (+ face parsing, or a parsing network) -> mesh with an exported model bundle", run_reconstruct);

@@ -343,7 +343,10 @@ struct SynthNet::Impl {
   at::Device device{at::kCPU};
 
   // The generator's output for a 4-channel input at the net's resolution.
-  cv::Mat correct(const cv::Mat& image, const cv::Mat& mask, bool mask_first) const {
+  // `mask` is the network's input mask (default: `apply`); the result is
+  // applied where `apply` is set.
+  cv::Mat correct(const cv::Mat& image, const cv::Mat& apply, bool mask_first, cv::Mat mask = cv::Mat()) const {
+    if (mask.empty()) mask = apply;
     const int R = o.resolution;
     const cv::Mat img = render::resize_square(image, R, render::ResizeMode::kImage);
     const cv::Mat msk = render::resize_square(mask, R, render::ResizeMode::kLabels);
@@ -361,7 +364,7 @@ struct SynthNet::Impl {
     cv::Mat out8;
     full.convertTo(out8, CV_8UC3);  // saturates
     cv::Mat result = image.clone();
-    out8.copyTo(result, mask);
+    out8.copyTo(result, apply);
     return result;
   }
 };
@@ -416,7 +419,19 @@ cv::Mat SynthNet::complement(const cv::Mat& face, const cv::Mat& holes) const {
 cv::Mat SynthNet::inpaint(const cv::Mat& face, const cv::Mat& region) const {
   if (impl_->o.task != SynthTask::kInpaint)
     throw Error("SynthNet::inpaint: the network is a " + to_string(impl_->o.task) + " network");
-  return impl_->correct(face, region, true);
+  if (face.type() != CV_8UC3 || region.type() != CV_8U || face.size() != region.size())
+    throw Error("SynthNet::inpaint: expected a CV_8UC3 face and a CV_8U region of one size");
+  // Where the face may change: M's border band and M's pixels near holes of
+  // the render (black); elsewhere on M the render is complete and is kept.
+  const int band = std::max(3, face.cols / 32);
+  cv::Mat inner, empty, near_empty, changeable;
+  cv::erode(region, inner, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * band + 1, 2 * band + 1}));
+  cv::Mat gray;
+  cv::cvtColor(face, gray, cv::COLOR_BGR2GRAY);
+  empty = (gray == 0) & region;
+  cv::dilate(empty, near_empty, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * band + 1, 2 * band + 1}));
+  changeable = ((region & ~inner) | near_empty) & region;
+  return impl_->correct(face, changeable, true, region);
 }
 
 std::vector<std::string> import_bisenet_state_dict(const std::string& pth, const std::string& out_checkpoint, int resolution) {

@@ -85,8 +85,9 @@ class SynthNetTrainer : public TrainerBase {
 // images at any square size: the network runs at its training resolution and
 // its result is applied at full size as a low-resolution correction
 // (input + up(net(down(input)) - down(input))) inside the region it may change
-// (complement: the holes; inpaint: M), so full-resolution detail the render
-// has is kept.
+// (complement: the holes; inpaint: the border band of M, 1/32 of the width,
+// and M's pixels near holes of the render), so full-resolution detail the
+// render has is kept.
 class SynthNet {
  public:
   // `checkpoint`: a file, a run folder (its checkpoints/last) or a `last`

@@ -293,3 +293,34 @@ TEST(Cli, EvaluateTheFaceScapeWildLayout) {
   EXPECT_NE(md.find(" 50.0 |\n"), std::string::npos) << md;  // 2 of the 4 evaluated images have a mesh
   fs::remove_all(d);
 }
+
+// make-hosts, then synthesize: the pairs, the report, the debug images; a
+// host set without parsing and no parsing network is refused up front.
+TEST(Cli, MakeHostsThenSynthesize) {
+  const fs::path d = temp("synth");
+  auto r = run("make-hosts --out " + (d / "hosts").string() + " --count 3 --resolution 128 --textures 2");
+  ASSERT_EQ(r.status, 0) << r.output;
+  for (const char* f : {"hosts.yaml", "images/000002.png", "landmarks/000002.pts", "parsing/000002.png",
+                        "textures/texture_001.png"})
+    EXPECT_TRUE(fs::exists(d / "hosts" / f)) << f;
+  const std::string args = " --hosts " + (d / "hosts/images").string() + " --landmarks " +
+                           (d / "hosts/landmarks").string() + " --textures " + (d / "hosts/textures").string() +
+                           " --resolution 96 --grid 32 --points 500 --out " + (d / "pairs").string();
+  r = run("synthesize" + args);
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("--host-parsing"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(d / "pairs" / "dataset.yaml"));
+  r = run("synthesize" + args + " --host-parsing " + (d / "hosts/parsing").string() + " --debug-dir " +
+          (d / "debug").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("made 3 of 3 pairs"), std::string::npos) << r.output;
+  EXPECT_TRUE(fs::exists(d / "pairs/samples/000001/sdf_samples.npy"));
+  EXPECT_TRUE(fs::exists(d / "pairs/synthesis_report.csv"));
+  EXPECT_TRUE(fs::exists(d / "debug/000001_6_blended.png"));
+  r = run("dataset-info " + (d / "pairs").string());
+  EXPECT_EQ(r.status, 0) << r.output;
+  r = run("make-hosts --out " + (d / "hosts").string() + " --count 3");
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("--overwrite"), std::string::npos) << r.output;
+  fs::remove_all(d);
+}
