@@ -64,6 +64,8 @@ EdgeWarp face_edge_warp(const cv::Mat& host_face, const cv::Mat& target, const E
   if (host_face.type() != CV_8U || target.type() != CV_8U || host_face.size() != target.size())
     throw Error("face_edge_warp: expected two CV_8U masks of one size");
   if (!(o.reach > 1)) throw Error("face_edge_warp: reach is " + std::to_string(o.reach) + ", expected > 1");
+  if (!(o.max_stretch >= 1))
+    throw Error("face_edge_warp: max_stretch is " + std::to_string(o.max_stretch) + ", expected >= 1");
   EdgeWarp w;
   w.map_x.create(target.size(), CV_32F);
   w.map_y.create(target.size(), CV_32F);
@@ -72,12 +74,25 @@ EdgeWarp face_edge_warp(const cv::Mat& host_face, const cv::Mat& target, const E
   const cv::Moments m = cv::moments(target, true);
   if (m.m00 <= 0 || cv::countNonZero(host_face) == 0) return w;
   const double cx = m.m10 / m.m00, cy = m.m01 / m.m00;
-  const std::vector<double> rh = smooth(edge_radii(host_face, cx, cy)), rt_raw = smooth(edge_radii(target, cx, cy));
+  // The host face's components that overlap the target.
+  cv::Mat components;
+  const int n = cv::connectedComponents(host_face > 0, components, 8, CV_32S);
+  std::vector<char> keep(n, 0);
+  for (int y = 0; y < target.rows; ++y)
+    for (int x = 0; x < target.cols; ++x)
+      if (target.at<uint8_t>(y, x)) keep[components.at<int>(y, x)] = 1;
+  keep[0] = 0;
+  cv::Mat host = cv::Mat::zeros(target.size(), CV_8U);
+  for (int y = 0; y < target.rows; ++y)
+    for (int x = 0; x < target.cols; ++x)
+      if (keep[components.at<int>(y, x)]) host.at<uint8_t>(y, x) = 255;
+  const std::vector<double> rh = smooth(edge_radii(host, cx, cy)), rt_raw = smooth(edge_radii(target, cx, cy));
   std::vector<double> rt(kSectors), rH(kSectors);
   for (int s = 0; s < kSectors; ++s) {
     rH[s] = rh[s];
     rt[s] = rt_raw[s];
     if (rH[s] < 0 || rt[s] < 0) rH[s] = rt[s] = -1;  // no edge to move in this sector
+    else rH[s] = std::min(rH[s], o.max_stretch * rt[s]);
   }
   for (int y = 0; y < target.rows; ++y)
     for (int x = 0; x < target.cols; ++x) {

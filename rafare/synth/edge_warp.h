@@ -13,13 +13,17 @@
 //   r >= r_out:        r_src = r           (the image is unchanged there)
 // with r_out = reach * max(r_H, r_T): the ring between the two edges is
 // filled by the host's surroundings stretched inward, continuously. Faces are
-// close to star-shaped about their centroid, which the method assumes.
+// close to star-shaped about their centroid, which the method assumes. Only
+// the connected parts of the host face that overlap the target count (a
+// parsing's stray face pixels elsewhere move nothing), and r_H is capped at
+// max_stretch * r_T.
 #include <opencv2/core.hpp>
 
 namespace rafare::synth {
 
 struct EdgeWarpOptions {
-  double reach = 1.6;  // r_out / edge radius, > 1
+  double reach = 1.6;       // r_out / edge radius, > 1
+  double max_stretch = 1.5; // r_H is capped at max_stretch * r_T, >= 1
 };
 
 struct EdgeWarp {
@@ -32,7 +36,7 @@ struct EdgeWarp {
 
 // host_face, target: CV_8U masks (nonzero = inside) of one size. An empty
 // target or host face gives the identity map. Throws rafare::Error on
-// mismatched sizes or types, or reach <= 1.
+// mismatched sizes or types, reach <= 1 or max_stretch < 1.
 EdgeWarp face_edge_warp(const cv::Mat& host_face, const cv::Mat& target, const EdgeWarpOptions& options = {});
 
 }  // namespace rafare::synth

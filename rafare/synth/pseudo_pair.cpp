@@ -3,6 +3,7 @@
 #include <Eigen/Geometry>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <opencv2/imgproc.hpp>
 
 #include "rafare/core/error.h"
@@ -118,6 +119,15 @@ PseudoPair synthesize_pair(const face::MorphableModel& model, const HostImage& h
   if (keep_debug) pair.debug["2_host_parsing"] = host_labels * 12, pair.debug["2_region"] = M;
   if (cv::countNonZero(M) < o.min_region_fraction * R * R)
     return skip("the face region (host face mask and rendered face) is empty or too small");
+  const double coverage = static_cast<double>(cv::countNonZero(M)) / std::max(1, cv::countNonZero(F));
+  if (coverage < o.min_region_coverage) {
+    char buf[200];
+    std::snprintf(buf, sizeof buf,
+                  "the host's face parsing covers %.0f%% of the fitted face (min_region_coverage %.0f%%): the parsing or "
+                  "the landmarks do not match the face",
+                  100 * coverage, 100 * o.min_region_coverage);
+    return skip(buf);
+  }
 
   // 4. Complement eyes and mouth.
   cv::Mat face = ren.rgb;

@@ -45,6 +45,9 @@ struct SynthesisOptions {
   FitOptions fit;
   EdgeWarpOptions warp;
   double min_region_fraction = 0.01;  // M smaller than this fraction of the image: skipped
+  // M smaller than this fraction of the rendered face F: the host's parsing
+  // and the fit disagree (a failed parsing or fit), skipped.
+  double min_region_coverage = 0.6;
   bool random_detail = true;       // the model's random skin detail on the fitted shape
 };
 
@@ -73,7 +76,7 @@ struct PseudoPair {
 // a host whose landmark count is neither 68 nor 468, whose landmarks leave
 // the image, whose fit does not converge, whose fitted head leaves the cube,
 // whose parsing is missing or of the wrong size, or whose region M is
-// (nearly) empty; throws rafare::Error only on invalid arguments (no texture,
+// (nearly) empty or covers less than min_region_coverage of the rendered face; throws rafare::Error only on invalid arguments (no texture,
 // a non-square or empty image).
 PseudoPair synthesize_pair(const face::MorphableModel& model, const HostImage& host,
                            const std::vector<cv::Mat>& textures, const SynthesisStages& stages,

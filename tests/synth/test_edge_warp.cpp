@@ -66,6 +66,21 @@ TEST(EdgeWarp, RejectsMismatchedMasksAndReach) {
   EXPECT_THROW(face_edge_warp(a, b), Error);
   EXPECT_THROW(face_edge_warp(a, cv::Mat(cv::Mat::zeros(32, 32, CV_32F))), Error);
   EXPECT_THROW(face_edge_warp(a, a, EdgeWarpOptions{1.0}), Error);
+  EXPECT_THROW(face_edge_warp(a, a, EdgeWarpOptions{1.6, 0.5}), Error);
+}
+
+// Stray face pixels of a bad parsing far from the target move nothing.
+TEST(EdgeWarp, IgnoresHostFacePartsAwayFromTheTarget) {
+  const int n = 256;
+  const cv::Mat target = ellipse_mask(n, {128, 128}, {50, 60});
+  cv::Mat host = ellipse_mask(n, {128, 128}, {50, 60});
+  cv::circle(host, {30, 30}, 12, cv::Scalar(255), cv::FILLED);  // a stray blob
+  const EdgeWarp w = face_edge_warp(host, target);
+  cv::Mat image(n, n, CV_8UC3);
+  cv::randu(image, 0, 255);
+  cv::Mat diff;
+  cv::absdiff(w.warp_image(image), image, diff);
+  EXPECT_LE(cv::norm(diff, cv::NORM_INF), 1.0);
 }
 
 }  // namespace

@@ -140,8 +140,13 @@ TEST(PseudoPair, SkipsUnusableHostsWithAReason) {
   EXPECT_FALSE(bad.ok);
   EXPECT_NE(bad.reason.find("converge"), std::string::npos) << bad.reason;
   HostImage no_face = h.hosts[0];
-  no_face.parsing = cv::Mat::zeros(no_face.image.size(), CV_8U);
+  no_face.parsing = cv::Mat(no_face.image.size(), CV_8U, cv::Scalar(0));  // a new buffer: the host keeps its parsing
   EXPECT_NE(synthesize_pair(model(), no_face, h.textures, {}, o, rng).reason.find("empty"), std::string::npos);
+  SynthesisOptions strict = o;  // demands more agreement of parsing and fit than any real pair has
+  strict.min_region_coverage = 1.01;
+  const PseudoPair mismatch = synthesize_pair(model(), h.hosts[0], h.textures, {}, strict, rng);
+  EXPECT_FALSE(mismatch.ok);
+  EXPECT_NE(mismatch.reason.find("covers"), std::string::npos) << "reason: " << mismatch.reason;
   HostImage no_parsing = h.hosts[0];
   no_parsing.parsing = cv::Mat();
   EXPECT_NE(synthesize_pair(model(), no_parsing, h.textures, {}, o, rng).reason.find("parsing"), std::string::npos);
