@@ -26,6 +26,19 @@ echo
 echo "## make-dataset at 512 px (grid 256, band 0.04, 50000 points), 8 samples, 2 jobs"
 "$bin/rafare" make-dataset --out "$tmp/ds" --count 8 --resolution 512 --jobs 2 --seed 1 --timing
 echo
+echo "## synthesize at 512 px (grid 256, 50000 points), 24 embedded hosts, 2 jobs, host parsing from files"
+"$bin/rafare" make-hosts --out "$tmp/hosts" --count 24 --resolution 512 --seed 5 >/dev/null
+synth_args="--hosts $tmp/hosts/images --landmarks $tmp/hosts/landmarks --textures $tmp/hosts/textures"
+"$bin/rafare" synthesize $synth_args --host-parsing "$tmp/hosts/parsing" --jobs 2 --out "$tmp/pairs_files"
+nets=experiments/synth/nets
+if [ -d "$nets/inpaint/checkpoints" ]; then
+  echo "## the same with the three synthesis networks of tools/synthesize.sh (parsing by the network), 2 jobs"
+  "$bin/rafare" synthesize $synth_args --parser "$nets/parsing" --complement "$nets/complement" --inpaint "$nets/inpaint" \
+    --jobs 2 --out "$tmp/pairs_nets"
+else
+  echo "(run tools/synthesize.sh first to time the chain with its networks)"
+fi
+echo
 echo "## f_base training step, 4 stacks, 512 px, 5000 points, RMSprop (rafare vs PyTorch $(/usr/bin/python3 -c 'import torch; print(torch.__version__)') reference), 2 threads, jemalloc keeping freed memory"
 # The same allocator for both: rafare programs link jemalloc with these
 # settings built in (rafare/program/allocator_conf.cpp); Python gets it preloaded.

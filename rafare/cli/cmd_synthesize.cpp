@@ -49,8 +49,6 @@ int run_synthesize(int argc, char** argv) {
   rafare::synth::SynthesisStages stages;
 #ifdef RAFARE_WITH_TORCH
   stages = rafare::synthesis_stages(parser, complement, inpaint, device);
-  // The networks use the cores; pairs then run one at a time unless told otherwise.
-  if ((stages.parse || stages.complement || stages.inpaint) && o.jobs == 0) o.jobs = 1;
 #endif
   const auto s = rafare::synth::synthesize_dataset(o, stages, [](int done, int count) {
     std::fprintf(stderr, "\rsynthesize: %d/%d pairs", done, count);
