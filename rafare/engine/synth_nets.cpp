@@ -157,6 +157,9 @@ void validate(const SynthNetOptions& o) {
   auto bad = [](const std::string& m) { throw Error("train-synth: " + m); };
   if (o.resolution < 32 || o.resolution % 32) bad("--resolution is " + std::to_string(o.resolution) + ", expected a multiple of 32");
   if (o.batch < 1) bad("--batch is " + std::to_string(o.batch) + ", expected >= 1");
+  // BiSeNet's BatchNorms after global pooling see one value per image.
+  if (o.task == SynthTask::kParsing && o.batch < 2)
+    bad("--batch is " + std::to_string(o.batch) + ", expected >= 2 for --task parsing (BiSeNet's pooled BatchNorms)");
   if (o.iters < 1) bad("--iters is " + std::to_string(o.iters) + ", expected >= 1");
   if (!(o.lr > 0)) bad("--lr must be > 0");
   if (o.ngf < 1 || o.n_blocks < 0 || o.n_downsampling < 1 || (o.resolution >> o.n_downsampling) < 2)

@@ -190,8 +190,35 @@ TEST(ReconstructCli, MissingParsingIsAClearError) {
                                           " --out " + f.dir.path("x.obj"),
                                       &status);
   EXPECT_NE(status, 0) << out;
-  expect_mentions(out, {"--parsing is required", "no face parsing network"});
+  expect_mentions(out, {"--parsing or --parser is required", "parsing network checkpoint"});
   EXPECT_FALSE(fs::exists(f.dir.path("x.obj")));
+}
+
+// With a parsing network the image alone suffices; a network of another
+// task is refused by name.
+TEST(ReconstructCli, AParsingNetworkReplacesTheParsingMap) {
+  Fixture& f = fixture();
+  int status = 0;
+  std::string out = run_command(rafare_bin() + " train-synth --task parsing --data " + f.dataset + " --work-dir " +
+                                    f.dir.path("parser") + " --iters 2 --batch 2 --resolution 64",
+                                &status);
+  ASSERT_EQ(status, 0) << out;
+  const std::string mesh = f.dir.path("parsed.ply");
+  out = run_command(rafare_bin() + " reconstruct --model " + f.bundle + " --image " + f.image + " --parser " +
+                        f.dir.path("parser") + " --out " + mesh + " --resolution 32",
+                    &status);
+  EXPECT_EQ(status, 0) << out;
+  EXPECT_TRUE(fs::exists(mesh)) << out;
+  out = run_command(rafare_bin() + " train-synth --task complement --data " + f.dataset + " --work-dir " +
+                        f.dir.path("complement") + " --iters 1 --batch 1 --resolution 64 --ngf 4 --n-blocks 0",
+                    &status);
+  ASSERT_EQ(status, 0) << out;
+  out = run_command(rafare_bin() + " reconstruct --model " + f.bundle + " --image " + f.image + " --parser " +
+                        f.dir.path("complement") + " --out " + f.dir.path("y.ply"),
+                    &status);
+  EXPECT_NE(status, 0);
+  expect_mentions(out, {"complement network", "expected a parsing network"});
+  EXPECT_FALSE(fs::exists(f.dir.path("y.ply")));
 }
 
 TEST(ReconstructCli, EndToEndWritesMeshesAndTimings) {
