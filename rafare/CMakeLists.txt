@@ -1,4 +1,4 @@
-rafare_layer(rafare_core core yaml-cpp nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
+rafare_layer(rafare_core core yaml-cpp nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX ZLIB::ZLIB)
 
 rafare_layer(rafare_geometry geometry rafare_core Eigen3::Eigen tinyobjloader::tinyobjloader)
 rafare_layer(rafare_render render rafare_geometry ${OpenCV_LIBS})

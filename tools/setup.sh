@@ -13,7 +13,7 @@ packages=(
   build-essential cmake pkg-config ccache git
   libtorch-dev libopenblas0-openmp libjemalloc-dev libgloo-dev
   libeigen3-dev libyaml-cpp-dev libtinyobjloader-dev libopencv-dev
-  libcli11-dev nlohmann-json3-dev libgtest-dev libbenchmark-dev
+  libcli11-dev nlohmann-json3-dev libgtest-dev libbenchmark-dev zlib1g-dev
   python3-torch python3-numpy python3-skimage
 )
 

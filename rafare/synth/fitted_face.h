@@ -17,6 +17,9 @@ namespace rafare::synth {
 // width x height image by the fit's orthographic pose. Square images only
 // (the cube frame's pixel convention). Throws rafare::Error for a
 // perspective camera (not supported yet) or a non-square image.
+// One model point (the model's units) in that cube frame.
+Eigen::Vector3d fitted_point_in_cube(const Eigen::Vector3d& model_point, const FitResult& fit, const FitCamera& camera);
+
 geometry::TriangleMesh fitted_head_in_cube(const face::MorphableModel& model, const FitResult& fit,
                                            const FitCamera& camera, const face::DetailParams& detail = {});
 

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
@@ -322,5 +323,25 @@ TEST(Cli, MakeHostsThenSynthesize) {
   r = run("make-hosts --out " + (d / "hosts").string() + " --count 3");
   EXPECT_NE(r.status, 0);
   EXPECT_NE(r.output.find("--overwrite"), std::string::npos) << r.output;
+  fs::remove_all(d);
+}
+
+// fit-landmarks on the real photograph: the fitted head as a mesh and the pose as JSON.
+TEST(Cli, FitLandmarksOnARealPhotograph) {
+  const std::string photo = "/usr/lib/python3/dist-packages/skimage/data/astronaut.png";
+  if (!fs::exists(photo)) GTEST_SKIP() << photo << " is missing (python3-skimage)";
+  const fs::path d = temp("fit");
+  auto r = run("fit-landmarks --landmarks " RAFARE_SOURCE_DIR "/datasets/hosts/astronaut.pts --image " + photo +
+               " --out " + (d / "fit.obj").string() + " --json " + (d / "fit.json").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_TRUE(fs::exists(d / "fit.obj"));
+  const auto j = nlohmann::json::parse(std::ifstream((d / "fit.json").string()));
+  EXPECT_LT(j["rms_px"].get<double>(), 4.0);
+  EXPECT_LT(std::abs(j["yaw"].get<double>()), 15.0);
+  r = run("fit-landmarks --landmarks " RAFARE_SOURCE_DIR "/datasets/hosts/astronaut.pts --size 100 --out " +
+          (d / "bad.obj").string());
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("outside the 100x100 image"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(d / "bad.obj"));
   fs::remove_all(d);
 }
