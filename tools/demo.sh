@@ -2,8 +2,9 @@
 # The main job on the embedded data: set up and build (when needed), generate
 # the embedded procedural pseudo-pair dataset in datasets/embedded (once; it is
 # deterministic for its seed), print its summary, load it through the training
-# loader, train configs/quick.yaml (base -> fine -> normals, about 10 minutes
-# on 2 cores) into experiments/quick, export its deployment bundle, then
+# loader, train configs/demo.yaml (quick.yaml with a wider, longer f_base;
+# base -> fine -> normals, about 32 minutes on 2 cores) into experiments/demo,
+# export its deployment bundle, then
 # reconstruct and evaluate the test split (FaceScape protocol) beside the
 # mean-shape baseline.
 #   tools/demo.sh            # 160 samples at 512 px
@@ -31,17 +32,18 @@ fi
 [ "${RAFARE_DEMO_TRAIN:-1}" = 0 ] && exit 0
 # Training: a finished run of the same configs and data is kept; an
 # interrupted one resumes from its last checkpoint; anything else retrains.
-run=experiments/quick
-stamp=$(cat configs/quick.yaml configs/base.yaml configs/data/embedded.yaml "$out/dataset.yaml" | sha256sum | cut -c1-16)
+run=experiments/demo
+config=configs/demo.yaml
+stamp=$(cat "$config" configs/quick.yaml configs/base.yaml configs/data/embedded.yaml "$out/dataset.yaml" | sha256sum | cut -c1-16)
 if [ -f "$run/DONE" ] && [ "$(cat "$run/DONE")" = "$stamp" ]; then
-  echo "demo: $run already holds the trained quick model"
+  echo "demo: $run already holds the trained demo model"
 elif [ -f "$run/checkpoints/last" ] && [ ! -f "$run/DONE" ] && [ "$(cat "$run/STAMP" 2>/dev/null)" = "$stamp" ]; then
-  build/bin/train --config configs/quick.yaml --resume
+  build/bin/train --config "$config" --resume
 else
   rm -rf "$run"
   mkdir -p "$run"
   echo "$stamp" > "$run/STAMP"
-  build/bin/train --config configs/quick.yaml
+  build/bin/train --config "$config"
 fi
 echo "$stamp" > "$run/DONE"
 "$bin" export --checkpoint "$run/checkpoints/last" --out "$run/bundle"

@@ -82,6 +82,14 @@ TEST(Configs, EmbeddedAblationsHoldTheSameDifferenceFromQuick) {
   EXPECT_EQ(resolve_work_dir(load("ablations/embedded/base.yaml")), "experiments/ablations/embedded/base");
 }
 
+// The demo's config is quick.yaml with a wider f_base trained longer, nothing else.
+TEST(Configs, DemoIsQuickWithAWiderLongerBase) {
+  EXPECT_EQ(differing_keys(load("demo.yaml"), load("quick.yaml")),
+            (std::set<std::string>{"model.base.stem_channels", "model.base.mid_channels", "model.base.features",
+                                   "model.base.mlp", "train.base.max_iters", "train.base.lr_steps"}));
+  EXPECT_EQ(resolve_work_dir(load("demo.yaml")), "experiments/demo");
+}
+
 TEST(Configs, EachConfigHasItsOwnRunFolder) {
   std::set<std::string> dirs;
   for (const char* f : {"base.yaml", "quick.yaml", "ablations/base.yaml", "ablations/base_fine.yaml",
