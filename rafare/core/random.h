@@ -15,6 +15,16 @@
 
 namespace rafare {
 
+// The seed of item i of a run seeded by `seed` (splitmix64 of seed + i): the
+// dataset writers give every sample its own seed, so a sample's bytes do not
+// depend on how many threads made the others.
+inline uint64_t mix_seed(uint64_t seed, uint64_t i) {
+  uint64_t z = seed + 0x9E3779B97F4A7C15ull * (i + 1);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+
 // A generator seeded by several integers (e.g. seed, item index, epoch, stream):
 // distinct tuples give unrelated streams, unlike seed + index + epoch, where
 // (index 1, epoch 0) and (index 0, epoch 1) would collide.

@@ -58,13 +58,6 @@ void validate(const GeneratorOptions& o) {
 
 namespace {
 
-uint64_t mix_seed(uint64_t seed, uint64_t i) {
-  uint64_t z = seed + 0x9E3779B97F4A7C15ull * (i + 1);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
-
 class Stopwatch {
  public:
   double lap() {

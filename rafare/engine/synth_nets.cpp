@@ -23,6 +23,7 @@
 #include "rafare/nn/bisenet.h"
 #include "rafare/nn/pix2pixhd.h"
 #include "rafare/render/image_resize.h"
+#include "rafare/render/renderer.h"
 #include "rafare/synth/face_render.h"
 
 namespace fs = std::filesystem;
@@ -41,12 +42,6 @@ at::Device device_of(const std::string& d) {
   }
 }
 
-cv::Mat face_mask(const cv::Mat& labels) {
-  cv::Mat m(labels.size(), CV_8U);
-  for (int r = 0; r < labels.rows; ++r)
-    for (int c = 0; c < labels.cols; ++c) m.at<uint8_t>(r, c) = is_face_label(labels.at<uint8_t>(r, c)) ? 255 : 0;
-  return m;
-}
 
 // BGR uint8 -> [3, H, W] float in [-1, 1].
 at::Tensor image_tensor(const cv::Mat& bgr) {
@@ -112,7 +107,7 @@ cv::Mat render_like(const Example& e) {
 
 // The inpainting example: region M, the defective face, the target.
 void inpaint_example(const Example& e, std::mt19937_64& rng, cv::Mat* region, cv::Mat* defective) {
-  const cv::Mat F = face_mask(e.labels);
+  const cv::Mat F = render::face_mask(e.labels);
   const cv::Moments m = cv::moments(F, true);
   const double cx = m.m00 > 0 ? m.m10 / m.m00 : F.cols / 2.0, cy = m.m00 > 0 ? m.m01 / m.m00 : F.rows / 2.0;
   const double s = uniform(rng, 0.9, 1.1), n = F.cols;

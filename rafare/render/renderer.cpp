@@ -132,4 +132,12 @@ void write_render_outputs(const RenderOutputs& o, const std::string& dir) {
   write_png((d / "mask.png").string(), o.mask);
 }
 
+cv::Mat face_mask(const cv::Mat& labels) {
+  if (labels.type() != CV_8U) throw Error("face_mask: expected a CV_8U label map");
+  cv::Mat m(labels.size(), CV_8U);
+  for (int r = 0; r < labels.rows; ++r)
+    for (int c = 0; c < labels.cols; ++c) m.at<uint8_t>(r, c) = is_face_label(labels.at<uint8_t>(r, c)) ? 255 : 0;
+  return m;
+}
+
 }  // namespace rafare::render

@@ -57,6 +57,10 @@ RenderOutputs render(const geometry::TriangleMesh& mesh, const Camera& camera,
 // normal_back.png, parsing.png (labels), mask.png.
 void write_render_outputs(const RenderOutputs& outputs, const std::string& dir);
 
+// The face mask of a label map (CV_8U labels 0..18): CV_8U, 255 where the
+// label is a face label (is_face_label), else 0; the `mask` render() gives.
+cv::Mat face_mask(const cv::Mat& labels);
+
 // The 8-bit normal code above: a view-frame normal -> the stored BGR pixel, and back.
 cv::Vec3b encode_normal(const Eigen::Vector3d& n);
 Eigen::Vector3d decode_normal(const cv::Vec3b& bgr);

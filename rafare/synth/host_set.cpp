@@ -22,13 +22,6 @@ namespace rafare::synth {
 
 namespace {
 
-uint64_t mix(uint64_t seed, uint64_t i) {
-  uint64_t z = seed + 0x9E3779B97F4A7C15ull * (i + 1);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
-
 std::string lower_extension(const fs::path& p) {
   std::string e = p.extension().string();
   std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
@@ -59,7 +52,7 @@ void make_host_set(const HostSetOptions& o, const std::function<void(int, int)>&
   for (const char* d : {"images", "landmarks", "parsing", "textures"}) fs::create_directories(root / d);
 
   for (int k = 0; k < o.textures; ++k) {
-    Random rng(mix(o.seed, (1ull << 40) + static_cast<uint64_t>(k)));
+    Random rng(mix_seed(o.seed, (1ull << 40) + static_cast<uint64_t>(k)));
     const face::TextureParams p = face::TextureParams::sample(rng);
     char name[64];
     std::snprintf(name, sizeof name, "texture_%03d.png", k);
@@ -74,7 +67,7 @@ void make_host_set(const HostSetOptions& o, const std::function<void(int, int)>&
   auto worker = [&] {
     for (int i = next++; i < o.count; i = next++) {
       try {
-        Random rng(mix(o.seed, static_cast<uint64_t>(i)));
+        Random rng(mix_seed(o.seed, static_cast<uint64_t>(i)));
         const dataset::RandomFace f = dataset::random_face(model, rng, o.pose, o.resolution);
         const render::RenderOutputs r =
             render::render(f.mesh, render::OrthographicCamera(o.resolution, o.resolution), f.render_options);

@@ -12,6 +12,7 @@
 #include "rafare/face/face_texture.h"
 #include "rafare/geometry/triangle_mesh.h"
 #include "rafare/render/image_resize.h"
+#include "rafare/render/renderer.h"
 #include "rafare/render/pose.h"
 #include "rafare/synth/face_render.h"
 #include "rafare/synth/fitted_face.h"
@@ -29,12 +30,6 @@ double lap(std::chrono::steady_clock::time_point* last) {
   return s;
 }
 
-cv::Mat face_mask(const cv::Mat& labels) {
-  cv::Mat m(labels.size(), CV_8U);
-  for (int r = 0; r < labels.rows; ++r)
-    for (int c = 0; c < labels.cols; ++c) m.at<uint8_t>(r, c) = is_face_label(labels.at<uint8_t>(r, c)) ? 255 : 0;
-  return m;
-}
 
 std::vector<int> landmark_vertices(Eigen::Index count) {
   if (count == 68) return ibug68_vertices();
@@ -113,7 +108,7 @@ PseudoPair synthesize_pair(const face::MorphableModel& model, const HostImage& h
   if (host_labels.type() != CV_8U || host_labels.size() != image.size())
     throw Error("synthesize: the parsing stage returned a map of the wrong size or type");
   t->parse += lap(&last);
-  const cv::Mat H = face_mask(host_labels), F = ren.mask;
+  const cv::Mat H = render::face_mask(host_labels), F = ren.mask;
   cv::Mat M;
   cv::bitwise_and(H, F, M);
   if (keep_debug) pair.debug["2_host_parsing"] = host_labels * 12, pair.debug["2_region"] = M;

@@ -20,13 +20,6 @@ namespace rafare::synth {
 
 namespace {
 
-uint64_t mix(uint64_t seed, uint64_t i) {
-  uint64_t z = seed + 0x9E3779B97F4A7C15ull * (i + 1);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
-
 std::string csv_field(const std::string& s) {
   if (s.find_first_of(",\"\n") == std::string::npos) return s;
   std::string q = "\"";
@@ -108,7 +101,7 @@ SynthesizeSummary synthesize_dataset(const SynthesizeOptions& o, const Synthesis
           host.parsing = cv::imread(h.parsing, cv::IMREAD_UNCHANGED);
           if (host.parsing.empty()) return skip(h.parsing + ": cannot read the parsing map");
         }
-        Random rng(mix(o.seed, static_cast<uint64_t>(i)));
+        Random rng(mix_seed(o.seed, static_cast<uint64_t>(i)));
         SynthesisTimes t;
         PseudoPair pair = synthesize_pair(model, host, textures, stages, o.pair, rng, &t, !o.debug_dir.empty());
         row.rms = pair.fit_rms;
@@ -118,7 +111,7 @@ SynthesizeSummary synthesize_dataset(const SynthesizeOptions& o, const Synthesis
         if (!pair.ok) return skip(pair.reason);
         const std::string id = dataset::sample_id(i);
         pair.meta["id"] = id;
-        pair.meta["seed"] = mix(o.seed, static_cast<uint64_t>(i));
+        pair.meta["seed"] = mix_seed(o.seed, static_cast<uint64_t>(i));
         pair.meta["model"]["subdivision"] = o.subdivision;
         dataset::SampleWriteTimes wt;
         dataset::write_pair_sample(dir, "pair " + id + " (host " + h.id + ")",

@@ -195,3 +195,11 @@ TEST(Encoding, NormalCodeRoundTrips) {
   const Eigen::Vector3d n = Eigen::Vector3d(0.3, -0.4, 0.5).normalized();
   EXPECT_LT((decode_normal(encode_normal(n)) - n).cwiseAbs().maxCoeff(), 0.5 / 127.5 + 1e-9);
 }
+
+TEST(Renderer, FaceMaskOfALabelMapIsTheFaceLabels) {
+  cv::Mat labels(1, rafare::kNumLabels, CV_8U);
+  for (int l = 0; l < rafare::kNumLabels; ++l) labels.at<uint8_t>(0, l) = static_cast<uint8_t>(l);
+  const cv::Mat m = rafare::render::face_mask(labels);
+  for (int l = 0; l < rafare::kNumLabels; ++l) EXPECT_EQ(m.at<uint8_t>(0, l), rafare::is_face_label(l) ? 255 : 0) << l;
+  EXPECT_THROW(rafare::render::face_mask(cv::Mat(2, 2, CV_32F)), rafare::Error);
+}
