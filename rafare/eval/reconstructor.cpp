@@ -19,7 +19,9 @@
 #include "rafare/core/rafare_schema.h"
 #include "rafare/engine/model_bundle.h"
 #include "rafare/eval/grid_evaluator.h"
+#include "rafare/geometry/box_filter.h"
 #include "rafare/geometry/marching_cubes.h"
+#include "rafare/models/column_query.h"
 #include "rafare/models/hierarchical_sdf.h"
 #include "rafare/models/normal_carving.h"
 #include "rafare/models/sdf_nets.h"
@@ -218,7 +220,6 @@ Reconstruction Reconstructor::reconstruct(const cv::Mat& image, const cv::Mat& p
   // 1. Encoders.
   auto t = Clock::now();
   const at::Tensor input = network_input(image, parsing).to(m.device);
-  const at::Tensor calib = at::diag(at::tensor({1.f, -1.f, 1.f, 1.f})).unsqueeze(0).to(m.device);
   m.base->filter(input);
   if (out.used_fine) m.fine->filter(input);
   at::Tensor normal_front, normal_back, normal_mask;
@@ -260,12 +261,35 @@ Reconstruction Reconstructor::reconstruct(const cv::Mat& image, const cv::Mat& p
 
   // 2. Queries.
   t = Clock::now();
-  auto net_query = [&](models::PixelAlignedNetImpl* net, bool occ) {
-    return [&, net, occ](const at::Tensor& p) {
-      at::Tensor v = net->query(p.unsqueeze(0).to(m.device), calib).back().squeeze(0).to(at::kCPU);
+  // Every lattice column (i, j), i, j in 0..R, at the (u, v) = (x, -y) of the
+  // plain camera; a query point's column is recovered from its (x, y).
+  const int Nl = R + 1;
+  at::Tensor column_uv = at::empty({int64_t(Nl) * Nl, 2}, at::TensorOptions().dtype(at::kFloat));
+  {
+    const double h = 2.0 / R;
+    float* puv = column_uv.data_ptr<float>();
+    for (int i = 0; i < Nl; ++i)
+      for (int j = 0; j < Nl; ++j) {
+        puv[2 * (size_t(i) * Nl + j)] = float(-1 + h * double(i));
+        puv[2 * (size_t(i) * Nl + j) + 1] = -float(-1 + h * double(j));
+      }
+  }
+  auto net_query = [&, Nl](models::ColumnQuery& cq, bool occ) {
+    return [&cq, occ, Nl, R](const at::Tensor& p) {
+      const int64_t n = p.size(0);
+      at::Tensor column = at::empty({n}, at::TensorOptions().dtype(at::kLong));
+      const at::Tensor pc = p.contiguous();
+      const float* pp = pc.data_ptr<float>();
+      int64_t* pcol = column.data_ptr<int64_t>();
+      for (int64_t t = 0; t < n; ++t) {
+        const long i = std::lround((double(pp[3 * t]) + 1) * R / 2), j = std::lround((double(pp[3 * t + 1]) + 1) * R / 2);
+        pcol[t] = int64_t(std::clamp(i, 0L, long(Nl - 1))) * Nl + std::clamp(j, 0L, long(Nl - 1));
+      }
+      at::Tensor v = cq.query(column, pc.select(1, 2).contiguous());
       return occ ? 0.5f - v : v;  // occupancy: inside (> 0.5) negative, as an SDF
     };
   };
+  models::ColumnQuery base_columns(*m.base, column_uv);
   GridEvalOptions go;
   go.resolution = R;
   go.chunk = o.chunk;
@@ -286,18 +310,18 @@ Reconstruction Reconstructor::reconstruct(const cv::Mat& image, const cv::Mat& p
             }
   GridEvalResult base;
   if (o.coarse_to_fine && !occupancy) {
-    base = evaluate_grid_coarse_to_fine(net_query(m.base.get(), false), go);
+    base = evaluate_grid_coarse_to_fine(net_query(base_columns, false), go);
   } else {
     go.columns.clear();  // the released dense evaluation: every node
-    base = evaluate_grid_dense(net_query(m.base.get(), occupancy), go);
+    base = evaluate_grid_dense(net_query(base_columns, occupancy), go);
   }
   out.base_queries = base.queries;
   out.dense_queries = int64_t(R) * R * R * (out.used_fine ? 2 : 1);
-  at::Tensor fine_grid;
+  geometry::Grid fine_grid;
   if (out.used_fine) {
     // The fine residual matters only where the surface can be: the surface set.
-    const geometry::Grid fg = evaluate_nodes(net_query(m.fine.get(), false), R, base.surface, 0.f, o.chunk, &out.fine_queries);
-    fine_grid = grid_tensor(fg);
+    models::ColumnQuery fine_columns(*m.fine, column_uv);
+    fine_grid = evaluate_nodes(net_query(fine_columns, false), R, base.surface, 0.f, o.chunk, &out.fine_queries);
   }
   m.base->clear_features();
   if (m.fine) m.fine->clear_features();
@@ -305,8 +329,18 @@ Reconstruction Reconstructor::reconstruct(const cv::Mat& image, const cv::Mat& p
 
   // 3. Composition.
   t = Clock::now();
-  at::Tensor sdf = grid_tensor(base.grid);
-  if (out.used_fine) sdf = models::compose(sdf, fine_grid, m.model.hierarchy);
+  at::Tensor sdf;
+  if (out.used_fine) {
+    // models::compose's box_k(base) + scale * fine, with the separable
+    // running-sum filter (O(R^3) whatever k, on every core) instead of the
+    // k^3 average pool: equal up to summation order.
+    geometry::Grid composed = geometry::box_filter(base.grid, int(k));
+    const float scale = float(m.model.hierarchy.fine_scale());
+    for (size_t n = 0; n < composed.values.size(); ++n) composed.values[n] += scale * fine_grid.values[n];
+    sdf = grid_tensor(composed);
+  } else {
+    sdf = grid_tensor(base.grid);
+  }
   out.timing.compose = since(t);
 
   // 4. Carving and clean-up.

@@ -1,5 +1,7 @@
 // SdfMlp and the pixel-aligned query.
 #include <ATen/ops/addmm.h>
+#include <ATen/ops/addr.h>
+#include <ATen/ops/index_select.h>
 #include <ATen/ops/baddbmm.h>
 #include <ATen/ops/cat.h>
 #include <ATen/ops/grid_sampler.h>
@@ -73,6 +75,56 @@ at::Tensor SdfMlpImpl::forward(const at::Tensor& rows) {
     // Conv1d(k=1) on [1, C, M] == rows @ W[:, :, 0]^T + b.
     y = at::addmm(layers[i]->bias, in, w.view({w.size(0), w.size(1)}).t());
     if (i + 1 < n) y = at::leaky_relu(y, options.negative_slope());
+  }
+  if (options.last_op() == MlpLastOp::kSigmoid) y = at::sigmoid(y);
+  return y;
+}
+
+std::vector<at::Tensor> SdfMlpImpl::project_shared(const at::Tensor& shared) {
+  const int64_t c0 = in_channels();
+  if (!shared.defined() || shared.dim() != 2 || shared.size(1) != c0 - 1)
+    throw Error("SdfMlp shared rows: expected [P, " + std::to_string(c0 - 1) + "] (the input without its last channel), got " +
+                (shared.defined() ? shape_of(shared) : std::string("undefined")));
+  std::vector<at::Tensor> out;
+  for (size_t i = 0; i < layers.size(); ++i) {
+    if (i != 0 && !concat_[i]) continue;
+    const at::Tensor& w = layers[i]->weight;
+    const at::Tensor w2 = w.view({w.size(0), w.size(1)});
+    // Layer input columns: [running features (res layers) | shared | last].
+    const at::Tensor w_shared = w2.narrow(1, w2.size(1) - c0, c0 - 1);
+    out.push_back(at::addmm(layers[i]->bias, shared, w_shared.t()));
+  }
+  return out;
+}
+
+at::Tensor SdfMlpImpl::forward_projected(const std::vector<at::Tensor>& projected, const at::Tensor& index,
+                                         const at::Tensor& last) {
+  size_t expected = 0;
+  for (size_t i = 0; i < layers.size(); ++i) expected += (i == 0 || concat_[i]) ? 1 : 0;
+  if (projected.size() != expected)
+    throw Error("SdfMlp forward_projected: " + std::to_string(projected.size()) +
+                " projections, expected " + std::to_string(expected) + " (from project_shared)");
+  if (!index.defined() || index.dim() != 1 || !last.defined() || last.dim() != 1 || last.size(0) != index.size(0))
+    throw Error("SdfMlp forward_projected: expected index [M] and last [M], got " +
+                (index.defined() ? shape_of(index) : std::string("undefined")) + " and " +
+                (last.defined() ? shape_of(last) : std::string("undefined")));
+  const int64_t c0 = in_channels();
+  const size_t n = layers.size();
+  at::Tensor y;
+  size_t p = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const at::Tensor& w = layers[i]->weight;
+    const at::Tensor w2 = w.view({w.size(0), w.size(1)});
+    if (i == 0 || concat_[i]) {
+      // projected rows (shared part + bias) + last * w_last (+ y W_running^T).
+      at::Tensor acc = projected[p++].index_select(0, index);
+      acc.addr_(last, w2.select(1, w2.size(1) - 1));
+      if (i != 0) acc.addmm_(y, w2.narrow(1, 0, w2.size(1) - c0).t());
+      y = acc;
+    } else {
+      y = at::addmm(layers[i]->bias, y, w2.t());
+    }
+    if (i + 1 < n) at::leaky_relu_(y, options.negative_slope());
   }
   if (options.last_op() == MlpLastOp::kSigmoid) y = at::sigmoid(y);
   return y;

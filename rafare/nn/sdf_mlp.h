@@ -50,6 +50,22 @@ class SdfMlpImpl : public torch::nn::Module {
   // rows [M, filter_channels[0]] -> [M, filter_channels.back()], rows' dtype/device.
   at::Tensor forward(const at::Tensor& rows);
   int64_t in_channels() const { return options.filter_channels().front(); }
+
+  // Factored inference for rows that share everything but their last input
+  // channel (the depth), as all the points of one image column do. Every
+  // layer that reads the raw input (layer 0 and res_layers) splits its
+  // weight into [running | shared | depth] columns, so the shared part is
+  // computed once per distinct shared row instead of once per point:
+  //   shared [P, in_channels() - 1] -> one tensor per input-reading layer,
+  //   [P, width of that layer] = shared W_shared^T + bias (layer order).
+  // The same device and dtype as shared; no autograd use intended.
+  std::vector<at::Tensor> project_shared(const at::Tensor& shared);
+  // projected: project_shared's output; index [M] int64 (row of `projected`
+  // per point); last [M] (the last input channel per point) -> [M,
+  // out_channels()], equal to forward(cat([shared[index], last], 1)) up to
+  // float summation order.
+  at::Tensor forward_projected(const std::vector<at::Tensor>& projected, const at::Tensor& index,
+                               const at::Tensor& last);
   int64_t out_channels() const { return options.filter_channels().back(); }
 
   SdfMlpOptions options;

@@ -1,0 +1,48 @@
+#pragma once
+// Inference queries of a filtered PixelAlignedNet for points that lie on a
+// fixed set of image columns, many points per column (an SDF grid under the
+// orthographic camera: every node of column (i, j) has the same (u, v) and
+// differs in depth only).
+//
+// The head's input is [pixel-aligned feature(u, v), depth], so every layer
+// that reads that input splits into a per-column part, computed once per
+// column on first use, and a per-point depth term (nn::SdfMlpImpl::
+// project_shared / forward_projected). With the released 257-1024-512-256-
+// 128-1 head that takes a point from 1.05M to 0.69M multiply-adds. Values
+// equal net.query()'s (eval mode: the last feature map) up to float
+// summation order.
+#include <cstdint>
+#include <vector>
+
+#include <ATen/core/Tensor.h>
+
+#include "rafare/models/sdf_nets.h"
+
+namespace rafare::models {
+
+class ColumnQuery {
+ public:
+  // net: filtered with a batch of one image, kept alive and unfiltered for as
+  // long as this object is used. column_uv float [P, 2] CPU: (u, v) of every
+  // column that may be asked for, grid_sample coordinates (columns outside
+  // [-1, 1] predict exactly 0, as net.query). Throws rafare::Error when the
+  // net holds no feature map, more than one image, or uv's shape differs.
+  ColumnQuery(PixelAlignedNetImpl& net, const at::Tensor& column_uv);
+
+  // column int64 [M] CPU (rows of column_uv), depth float [M] CPU (the
+  // projected z, before the query's depth_scale) -> float [M] CPU, the last
+  // feature map's prediction. Throws rafare::Error on an index out of range.
+  at::Tensor query(const at::Tensor& column, const at::Tensor& depth);
+
+  int64_t columns_computed() const { return computed_count_; }
+
+ private:
+  PixelAlignedNetImpl& net_;
+  at::Tensor uv_;                        // [P, 2] CPU
+  std::vector<uint8_t> computed_;        // per column
+  std::vector<at::Tensor> projected_;    // per input-reading head layer, [P, width] on the net's device
+  at::Tensor inside_;                    // [P] float on the net's device: 1 inside [-1, 1]^2
+  int64_t computed_count_ = 0;
+};
+
+}  // namespace rafare::models
