@@ -28,7 +28,7 @@ rafare_tests(dataset rafare_dataset)
 rafare_tests(benchmark rafare_benchmark)
 rafare_tests(synth rafare_synth)
 # tests/cli runs the built `rafare` program.
-rafare_tests(cli rafare_render)
+rafare_tests(cli rafare_benchmark)
 if(RAFARE_WITH_TORCH)
   rafare_tests(data rafare_data)
   rafare_tests(nn rafare_nn)

@@ -133,6 +133,14 @@ EvalSuite lab_suite(const std::string& dir) {
                                                      std::max(1, static_cast<int>(std::lround(h * scale))),
                                                      K(0, 0) * scale, K(1, 1) * scale, K(0, 2) * scale,
                                                      K(1, 2) * scale);
+        c.has_cube_placement = true;
+        c.cube_placement.fx = K(0, 0);
+        c.cube_placement.fy = K(1, 1);
+        c.cube_placement.cx = K(0, 2);
+        c.cube_placement.cy = K(1, 2);
+        c.cube_placement.image_width = std::max(1, static_cast<int>(std::lround(w)));
+        c.cube_placement.image_height = std::max(1, static_cast<int>(std::lround(h)));
+        c.cube_placement.depth = c.frame.head_center.z();
         c.bins = {f == 0 ? lab_pose_bin(v) : -1, f};
         c.yaw = kViewYaw[lab_pose_bin(v)];
         s.cases.push_back(std::move(c));
@@ -203,6 +211,20 @@ std::string find_prediction(const std::string& dir, const std::string& id) {
   return "";
 }
 
+void read_predictions_in_cube_frame(EvalSuite& suite, int input_size) {
+  if (input_size < 2) throw Error("cube-frame predictions: model input size " + std::to_string(input_size) + ", expected >= 2");
+  for (EvalCase& c : suite.cases) {
+    if (!c.has_cube_placement)
+      throw Error("case '" + c.id + "' of " + suite.name +
+                  " has no camera to place a cube-frame prediction with; cube-frame predictions are for facescape-lab");
+    if (!(c.cube_placement.depth > 0))
+      throw Error("case '" + c.id + "': the head centre's depth " + std::to_string(c.cube_placement.depth) +
+                  " (lab_head_centers.npy) must be > 0 to place a cube-frame prediction");
+    c.cube_placement.input_size = input_size;
+    c.pred_in_cube_frame = true;
+  }
+}
+
 ImageResult evaluate_case(const EvalCase& c, const geometry::TriangleMesh& gt, const std::string& method,
                           const std::string& pred_path, const ProtocolOptions& options, FaceEvaluation* detail) {
   ImageResult r;
@@ -227,7 +249,16 @@ ImageResult evaluate_case(const EvalCase& c, const geometry::TriangleMesh& gt, c
     r.note = "prediction has no faces: " + pred_path;
     return r;
   }
-  for (auto& v : pred.vertices) v *= c.pred_scale;
+  if (c.pred_in_cube_frame) {
+    try {
+      pred = place_in_camera(pred, c.cube_placement);
+    } catch (const Error& e) {
+      r.note = std::string("prediction not placed in the camera: ") + e.what();
+      return r;
+    }
+  } else {
+    for (auto& v : pred.vertices) v *= c.pred_scale;
+  }
   FaceEvaluation e = evaluate_face(gt, pred, c.frame, options);
   r.common_cells = e.common_cells;
   r.gt_cells = e.gt_cells;

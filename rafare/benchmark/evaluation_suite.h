@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "rafare/benchmark/cube_placement.h"
 #include "rafare/benchmark/face_metrics.h"
 #include "rafare/benchmark/results_table.h"
 #include "rafare/dataset/sample_pose.h"
@@ -20,6 +21,13 @@ struct EvalCase {
   // Applied to the ground truth as read (FaceScape-lab: scale to mm, then the camera's Rt).
   Eigen::Affine3d gt_transform = Eigen::Affine3d::Identity();
   double pred_scale = 1;       // applied to the prediction as read (FaceScape-lab: pupil units to mm)
+  // FaceScape-lab: how a cube-frame prediction (rafare reconstruct's output
+  // for the photograph) is placed in the camera frame, in mm (cube_placement.h;
+  // the cube's origin at the depth of the head centre). Used instead of
+  // pred_scale when pred_in_cube_frame.
+  bool has_cube_placement = false;
+  CubePlacement cube_placement;
+  bool pred_in_cube_frame = false;
   FaceFrame frame;
   std::vector<int> bins;       // one per layout of the suite; < 0: not in that table
   double yaw = 0;              // degrees, informational
@@ -55,6 +63,13 @@ EvalSuite dataset_suite(const std::string& root, const std::string& split);
 // wild, its orthographic image frame; lab, the OpenCV camera frame in pupil
 // units (scaled by 62.85). Throws rafare::Error naming the missing file.
 EvalSuite facescape_suite(const std::string& benchmark, const std::string& dir);
+
+// Reads every case's prediction in the cube frame of `rafare reconstruct`
+// (run on the benchmark's photograph at a model input of input_size px)
+// and places it in the case's camera (FaceScape-lab). Throws rafare::Error
+// when a case has no camera to place it with (FaceScape-wild, the dataset
+// layout), naming the case.
+void read_predictions_in_cube_frame(EvalSuite& suite, int input_size);
 
 // The region the ground truth is measured on, in the case's frame.
 geometry::TriangleMesh load_ground_truth(const EvalCase& c);

@@ -88,13 +88,14 @@ int run_evaluate(int argc, char** argv) {
       "heatmap PLYs and side-by-side renders.\n"
       "  rafare evaluate --dataset datasets/embedded --split test --model experiments/quick/bundle --out eval/\n"
       "  rafare evaluate --dataset datasets/embedded --pred my_meshes/ --method mine --out eval/\n"
-      "  rafare evaluate --benchmark facescape-wild --data facescape/benchmark --pred preds/ --out eval/",
+      "  rafare evaluate --benchmark facescape-wild --data facescape/benchmark --pred preds/ --out eval/\n"
+      "  rafare evaluate --benchmark facescape-lab --data facescape/benchmark --pred cube_preds/ --pred-frame cube --out eval/",
       argv[0]);
-  std::string dataset, split = "test", out, benchmark, data, device = "cpu";
+  std::string dataset, split = "test", out, benchmark, data, device = "cpu", pred_frame = "benchmark";
   std::vector<std::string> models, pred_dirs, names;
   bool no_baseline = false, no_heatmaps = false, no_renders = false, dense = false, no_fine = false,
        no_normals = false;
-  int resolution = 256, limit = 0;
+  int resolution = 256, limit = 0, cube_input = 512;
   double heat_max = 5;
   app.add_option("--dataset", dataset, "a dataset in the layout of datasets/README.md");
   app.add_option("--split", split, "split of --dataset to evaluate")->capture_default_str();
@@ -111,6 +112,12 @@ int run_evaluate(int argc, char** argv) {
   app.add_option("--heat-max", heat_max, "mm at the red end of the heatmaps")->capture_default_str();
   app.add_option("--limit", limit, "evaluate only the first N images (0: all)")->capture_default_str();
   app.add_option("--resolution", resolution, "SDF grid resolution of --model reconstructions")->capture_default_str();
+  app.add_option("--pred-frame", pred_frame,
+                 "--pred meshes are in the benchmark's frame (benchmark) or are rafare reconstruct's cube-frame output "
+                 "for the benchmark's photographs (cube; facescape-lab: placed in each image's camera)")
+      ->capture_default_str();
+  app.add_option("--cube-input", cube_input, "--pred-frame cube: the model input size (data.resolution) they were made at")
+      ->capture_default_str();
   app.add_flag("--dense", dense, "--model: dense grid evaluation instead of coarse to fine");
   app.add_flag("--no-fine", no_fine, "--model: skip f_fine");
   app.add_flag("--no-normals", no_normals, "--model: skip the normal carving");
@@ -137,7 +144,12 @@ int run_evaluate(int argc, char** argv) {
   if (!(heat_max > 0)) throw Error("--heat-max is " + std::to_string(heat_max) + ", expected > 0");
   if (limit < 0) throw Error("--limit is " + std::to_string(limit) + ", expected >= 0");
 
+  if (pred_frame != "benchmark" && pred_frame != "cube")
+    throw Error("--pred-frame '" + pred_frame + "': expected benchmark or cube");
+  if (pred_frame == "cube" && benchmark != "facescape-lab")
+    throw Error("--pred-frame cube places cube-frame meshes in FaceScape-lab's cameras; it needs --benchmark facescape-lab");
   bm::EvalSuite suite = benchmark.empty() ? bm::dataset_suite(dataset, split) : bm::facescape_suite(benchmark, data);
+  if (pred_frame == "cube") bm::read_predictions_in_cube_frame(suite, cube_input);
   if (limit > 0 && static_cast<size_t>(limit) < suite.cases.size()) suite.cases.resize(limit);
   std::vector<std::string> methods, dirs;
   for (size_t m = 0; m < models.size() + pred_dirs.size(); ++m) {

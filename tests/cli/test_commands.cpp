@@ -12,6 +12,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
+#include "rafare/benchmark/cube_placement.h"
 #include "rafare/core/npy.h"
 #include "rafare/geometry/grid.h"
 #include "rafare/geometry/mesh_io.h"
@@ -292,6 +293,81 @@ TEST(Cli, EvaluateTheFaceScapeWildLayout) {
   EXPECT_NE(csv.find("pred,001,"), std::string::npos) << csv;
   const std::string md = read_text(d / "eval" / "summary.md");
   EXPECT_NE(md.find(" 50.0 |\n"), std::string::npos) << md;  // 2 of the 4 evaluated images have a mesh
+  fs::remove_all(d);
+}
+
+// The FaceScape-lab layout (cameras as [K, Rt] JSON, per-focal-length head
+// centres), read in the benchmark's camera frame and, with --pred-frame cube,
+// as rafare's cube-frame output placed in each image's camera.
+TEST(Cli, EvaluateTheFaceScapeLabLayout) {
+  const fs::path d = temp("lab");
+  const fs::path bench = d / "bench";
+  for (const char* sub : {"data/lab_gt_mesh", "data/lab_cam", "code/predef"}) fs::create_directories(bench / sub);
+  fs::create_directories(d / "pred_cam");
+  fs::create_directories(d / "pred_cube");
+  // A sphere of 1.5 pupil units about the origin; every camera puts it 10 units ahead.
+  const geometry::TriangleMesh gt = small_sphere(1.5);
+  char name[32];
+  for (int s = 0; s < 20; ++s) {
+    std::snprintf(name, sizeof name, "%02d.obj", s);
+    geometry::write_obj((bench / "data/lab_gt_mesh" / name).string(), gt);
+    for (int f = 0; f < 3; ++f)
+      for (int v = 0; v < 11; ++v) {
+        std::snprintf(name, sizeof name, "%02d_%d_%02d.json", s, f, v);
+        std::ofstream((bench / "data/lab_cam" / name).string())
+            << "[[[1200, 0, 256], [0, 1200, 256], [0, 0, 1]], [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 10]]]";
+      }
+  }
+  std::vector<double> centres, rotations;
+  for (int f = 0; f < 3; ++f) centres.insert(centres.end(), {0.0, 0.0, 628.5});
+  for (int v = 0; v < 11; ++v) rotations.insert(rotations.end(), {1, 0, 0, 0, 1, 0, 0, 0, 1});
+  write_npy<double>((bench / "code/predef/lab_head_centers.npy").string(), centres, {3, 3});
+  write_npy<double>((bench / "code/predef/lab_rotations.npy").string(), rotations, {11, 3, 3});
+  // 00_0_00 in the camera frame (pupil units); the same surface in the cube
+  // frame of a 512 px reconstruction of the 512 x 512 photograph.
+  geometry::TriangleMesh cam = gt, cube = gt;
+  for (auto& p : cam.vertices) p += Eigen::Vector3d(0, 0, 10);
+  benchmark::CubePlacement place;
+  place.fx = place.fy = 1200;
+  place.cx = place.cy = 256;
+  place.image_width = place.image_height = 512;
+  place.depth = 628.5;
+  for (auto& p : cube.vertices) p = benchmark::camera_to_cube((p + Eigen::Vector3d(0, 0, 10)) * 62.85, place);
+  geometry::write_obj((d / "pred_cam/00_0_00.obj").string(), cam);
+  geometry::write_obj((d / "pred_cube/00_0_00.obj").string(), cube);
+  auto cd_of = [](const std::string& csv, const std::string& row) {
+    const size_t at = csv.find(row);
+    if (at == std::string::npos) return -1.0;
+    std::stringstream line(csv.substr(at, csv.find('\n', at) - at));
+    std::string field;
+    for (int i = 0; i < 6; ++i) std::getline(line, field, ',');  // method, id, bin, yaw, success, CD
+    try {
+      return std::stod(field);
+    } catch (const std::exception&) {
+      return std::nan("");
+    }
+  };
+  const std::string common = "evaluate --benchmark facescape-lab --data " + bench.string() + " --limit 2 --no-renders";
+  auto r = run(common + " --pred " + (d / "pred_cam").string() + " --out " + (d / "eval_cam").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  std::string csv = read_text(d / "eval_cam" / "results.csv");
+  EXPECT_NEAR(cd_of(csv, "pred_cam,00_0_00,"), 0.0, 0.01) << csv;
+  r = run(common + " --pred " + (d / "pred_cube").string() + " --pred-frame cube --out " + (d / "eval_cube").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  csv = read_text(d / "eval_cube" / "results.csv");
+  EXPECT_NEAR(cd_of(csv, "pred_cube,00_0_00,"), 0.0, 0.01) << csv;
+  // Read as if it were in the camera frame, the cube-frame mesh is far off.
+  r = run(common + " --pred " + (d / "pred_cube").string() + " --out " + (d / "eval_wrong").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  const double wrong = cd_of(read_text(d / "eval_wrong" / "results.csv"), "pred_cube,00_0_00,");
+  EXPECT_TRUE(std::isnan(wrong) || wrong > 1.0) << wrong << "\n" << read_text(d / "eval_wrong" / "results.csv");
+  r = run(common + " --pred " + (d / "pred_cube").string() + " --pred-frame sideways --out " + (d / "e").string());
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("expected benchmark or cube"), std::string::npos) << r.output;
+  r = run("evaluate --benchmark facescape-wild --data " + bench.string() + " --pred " + (d / "pred_cube").string() +
+          " --pred-frame cube --out " + (d / "e").string());
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("needs --benchmark facescape-lab"), std::string::npos) << r.output;
   fs::remove_all(d);
 }
 
