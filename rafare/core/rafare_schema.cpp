@@ -62,6 +62,10 @@ void declare_stage_keys(Schema& s, const std::string& stage, const std::string& 
                Range::at_least(0))
       .add_int(p + "batch_size", d.batch_size, "images per batch", Range::at_least(1))
       .add_int(p + "points", d.points, "query points per image; 0 = data.points_per_item", Range::at_least(0))
+      .add_float(p + "uniform_fraction", 0.0,
+                 "fraction of the points drawn uniformly in the cube with their exact SDF from mesh.obj "
+                 "(the far field); the rest from sdf_samples.npy",
+                 Range{0.0, 1.0, false, true})
       .add_string(p + "optimizer", d.optimizer, "optimizer (RMSprop as released, Adam as pix2pixHD)",
                   {"rmsprop", "adam"})
       .add_float(p + "lr", d.lr, "base learning rate", Range::greater_than(0))

@@ -4,6 +4,8 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <memory>
+#include <mutex>
 
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
@@ -16,6 +18,8 @@
 #include "rafare/core/npy.h"
 #include "rafare/core/random.h"
 #include "rafare/dataset/split_file.h"
+#include "rafare/geometry/mesh_io.h"
+#include "rafare/geometry/signed_distance.h"
 #include "rafare/render/image_resize.h"
 
 namespace fs = std::filesystem;
@@ -27,6 +31,10 @@ struct PairDataset::Index {
   std::vector<std::string> ids;   // good samples, in split-file order
   std::vector<std::string> dirs;  // their folders
   std::vector<SkippedSample> skipped;
+  // uniform_fraction > 0: each sample's distance function (from mesh.obj),
+  // built on its first use and kept, shared by the loader's workers.
+  mutable std::mutex sdf_mutex;
+  mutable std::vector<std::shared_ptr<const geometry::SignedDistance>> sdf;
 };
 
 namespace {
@@ -133,6 +141,9 @@ void validate(const PairDatasetOptions& o) {
   if (o.points_per_item() < 1)
     throw Error("PairDatasetOptions::points_per_item is " + std::to_string(o.points_per_item()) +
                 ", expected >= 1");
+  if (!(o.uniform_fraction() >= 0 && o.uniform_fraction() < 1))
+    throw Error("PairDatasetOptions::uniform_fraction is " + std::to_string(o.uniform_fraction()) +
+                ", expected a fraction in [0, 1)");
   validate(o.augment());
 }
 
@@ -340,12 +351,39 @@ PairSample PairDataset::load(size_t index, int64_t epoch) const {
   float* pt = s.points.data_ptr<float>();
   float* d = s.sdf.data_ptr<float>();
   float* db = s.sdf_box.data_ptr<float>();
-  for (int64_t i = 0; i < n; ++i) {
+  const int64_t n_uniform = std::llround(static_cast<double>(n) * o.uniform_fraction());
+  const int64_t n_band = n - n_uniform;
+  for (int64_t i = 0; i < n_band; ++i) {
     const float* row = &raw.rows[5 * uniform_index(point_rng, static_cast<uint64_t>(raw.n))];
     const std::array<double, 3> p = sim.apply(row[0], row[1], row[2]);
     for (int j = 0; j < 3; ++j) pt[3 * i + j] = static_cast<float>(p[j]);
     d[i] = static_cast<float>(sim.scale * row[3]);
     db[i] = static_cast<float>(sim.scale * row[4]);
+  }
+  if (n_uniform > 0) {
+    std::shared_ptr<const geometry::SignedDistance> cached;
+    {
+      std::lock_guard<std::mutex> lock(index_->sdf_mutex);
+      if (index_->sdf.size() != index_->dirs.size()) index_->sdf.resize(index_->dirs.size());
+      cached = index_->sdf[index];
+    }
+    if (!cached) {
+      // Built outside the lock; two workers racing on one sample build it twice, harmlessly.
+      const std::string mesh_path = join(index_->dirs[index], "mesh.obj");
+      if (!std::filesystem::is_regular_file(mesh_path))
+        throw Error(mesh_path + ": missing; uniform_fraction > 0 takes the uniform points' distances from the mesh");
+      cached = std::make_shared<const geometry::SignedDistance>(geometry::read_mesh(mesh_path));
+      std::lock_guard<std::mutex> lock(index_->sdf_mutex);
+      index_->sdf[index] = cached;
+    }
+    const geometry::SignedDistance& sdf = *cached;
+    std::uniform_real_distribution<double> cube(-1.0, 1.0);
+    for (int64_t i = n_band; i < n; ++i) {
+      const Eigen::Vector3d q(cube(point_rng), cube(point_rng), cube(point_rng));
+      const std::array<double, 3> p = sim.apply(q.x(), q.y(), q.z());
+      for (int j = 0; j < 3; ++j) pt[3 * i + j] = static_cast<float>(p[j]);
+      d[i] = db[i] = static_cast<float>(sim.scale * sdf(q));
+    }
   }
 
   s.calib = matrix4({1, 0, 0, 0, 0, -1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1});

@@ -37,6 +37,15 @@ struct PairDatasetOptions {
   TORCH_ARG(int64_t, resolution) = 512;
   // Query points per item, drawn with replacement from sdf_samples.npy.
   TORCH_ARG(int64_t, points_per_item) = 5000;
+  // Fraction in [0, 1) of each item's points drawn uniformly in the cube
+  // [-1, 1]^3 (before augmentation) instead of from sdf_samples.npy, with
+  // their exact signed distance to the sample's mesh.obj (PIFu's N/4 uniform
+  // points, DeepSDF's 6%): the band samples alone leave the far field
+  // untaught, and coarse-to-fine reconstruction's refine test needs it to be
+  // distance-like. Their d_box5 is set to d (the fine target is 0 there).
+  // Each sample's mesh is read and its distance tree built on first use and
+  // kept (about 8 MB per embedded sample).
+  TORCH_ARG(double, uniform_fraction) = 0;
   TORCH_ARG(AugmentOptions, augment);
   // true: validate every sample at construction (decode all files, in parallel)
   // and drop the bad ones, listed by skipped(); false: construction only checks

@@ -23,6 +23,7 @@ struct StageConfig {
   std::string name;  // "base", "fine", "normals"
   bool enabled = true;
   int64_t epochs = 1, max_iters = 0, batch_size = 1, points = 0;
+  double uniform_fraction = 0;  // of the points: uniform in the cube, SDF from mesh.obj
   std::string optimizer = "rmsprop";  // "rmsprop" | "adam"
   std::vector<double> betas{0.9, 0.999};
   LrScheduleOptions schedule;

@@ -23,6 +23,8 @@
 #include "rafare/data/augmentation.h"
 #include "rafare/data/pair_dataset.h"
 #include "rafare/data/pair_loader.h"
+#include "rafare/geometry/mesh_io.h"
+#include "rafare/geometry/signed_distance.h"
 
 namespace fs = std::filesystem;
 using namespace rafare;
@@ -356,6 +358,65 @@ TEST_F(PairDatasetTest, FlipNegatesXSwapsLabelsAndNormals) {
     EXPECT_TRUE(torch::equal(f.normal_front.slice(0, 1, 3), p.normal_front.slice(0, 1, 3).flip({2})));
     EXPECT_TRUE(torch::equal(f.input, p.input.flip({2})));  // groups are left/right symmetric
   }
+}
+
+// uniform_fraction: the last points are uniform in the cube with the exact
+// SDF of mesh.obj (here a fine sphere of radius 0.5), augmented like the rest;
+// the band draws before them are those of uniform_fraction 0.
+TEST_F(PairDatasetTest, UniformPointsCarryTheMeshSdf) {
+  write_dataset(root_, make_ids(2));
+  geometry::TriangleMesh sphere;
+  const int st = 48, sl = 96;
+  for (int i = 0; i <= st; ++i)
+    for (int j = 0; j < sl; ++j) {
+      const double th = M_PI * i / st, ph = 2 * M_PI * j / sl;
+      sphere.vertices.emplace_back(0.5 * std::sin(th) * std::cos(ph), 0.5 * std::cos(th), 0.5 * std::sin(th) * std::sin(ph));
+    }
+  for (int i = 0; i < st; ++i)
+    for (int j = 0; j < sl; ++j) {
+      const int a = i * sl + j, b = i * sl + (j + 1) % sl, c = a + sl, e = b + sl;
+      if (i > 0) sphere.faces.emplace_back(a, b, c);
+      if (i + 1 < st) sphere.faces.emplace_back(b, e, c);
+    }
+  // The poles' rings collapse to repeated vertices: weld them by reusing the first of each ring.
+  for (auto& f : sphere.faces)
+    for (int k = 0; k < 3; ++k) {
+      if (f[k] < sl) f[k] = 0;
+      if (f[k] >= st * sl) f[k] = st * sl;
+    }
+  for (const std::string& id : make_ids(2)) geometry::write_obj(sample_file(id, "mesh.obj"), sphere);
+  const geometry::SignedDistance exact(geometry::read_mesh(sample_file(make_ids(2)[0], "mesh.obj")));
+
+  PairSample band = PairDataset(opts(400)).get(0);
+  auto o = opts(400);
+  o.uniform_fraction(0.25);
+  PairDataset mixed_set(o);
+  PairSample mixed = mixed_set.get(0);
+  EXPECT_TRUE(mixed_set.get(0).sdf.equal(mixed.sdf));  // the kept distance tree answers alike
+  EXPECT_TRUE(mixed.points.slice(0, 0, 300).equal(band.points.slice(0, 0, 300)));
+  const auto u = mixed.points.slice(0, 300), du = mixed.sdf.slice(0, 300);
+  EXPECT_TRUE(mixed.sdf_box.slice(0, 300).equal(du));
+  EXPECT_LE(u.abs().max().item<float>(), 1.0f);
+  int outside = 0;
+  for (int64_t i = 0; i < 100; ++i) {
+    const Eigen::Vector3d q(u[i][0].item<float>(), u[i][1].item<float>(), u[i][2].item<float>());
+    EXPECT_NEAR(du[i].item<float>(), exact(q), 1e-5);
+    EXPECT_NEAR(du[i].item<float>(), q.norm() - 0.5, 2e-3);  // the tessellation's sagitta
+    outside += du[i].item<float>() > 0.1f;
+  }
+  EXPECT_GT(outside, 50);  // most of the cube is far outside the sphere: the far field
+
+  // Augmented: the points are mapped and d scaled like the band's.
+  o.augment(AugmentOptions().enabled(true).flip_prob(0.0).scale_min(0.8).scale_max(0.8).translate(false));
+  PairSample scaled = PairDataset(o).get(0);
+  EXPECT_TRUE(torch::allclose(scaled.points, 0.8f * mixed.points, 0, 1e-6));
+  EXPECT_TRUE(torch::allclose(scaled.sdf, 0.8f * mixed.sdf, 0, 1e-6));
+
+  auto bad = opts(400);
+  bad.uniform_fraction(1.0);
+  EXPECT_NE(error_of([&] { PairDataset check(bad); }).find("uniform_fraction is 1"), std::string::npos);
+  fs::remove(sample_file(make_ids(2)[1], "mesh.obj"));
+  EXPECT_NE(error_of([&] { PairDataset(o).get(1); }).find("mesh.obj: missing"), std::string::npos);
 }
 
 TEST_F(PairDatasetTest, ScaleAndTranslateKeepTheSphereSdfExact) {

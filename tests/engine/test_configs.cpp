@@ -88,6 +88,9 @@ TEST(Configs, DemoIsQuickWithAWiderLongerBase) {
             (std::set<std::string>{"model.base.stem_channels", "model.base.mid_channels", "model.base.features",
                                    "model.base.mlp", "train.base.max_iters", "train.base.lr_steps"}));
   EXPECT_EQ(resolve_work_dir(load("demo.yaml")), "experiments/demo");
+  EXPECT_EQ(differing_keys(load("demo_uniform.yaml"), load("demo.yaml")),
+            (std::set<std::string>{"train.base.uniform_fraction"}));
+  EXPECT_EQ(load("demo_uniform.yaml").get_float("train.base.uniform_fraction"), 0.0625);
 }
 
 TEST(Configs, EachConfigHasItsOwnRunFolder) {
