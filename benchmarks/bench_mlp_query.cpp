@@ -4,12 +4,16 @@
 // point, so sgemm GFLOP/s / 2.1 MFLOP is the ceiling of points per second.
 // This measures, in one run: sgemm at the head's own shapes (the ceiling),
 // the head's forward (rafare's SdfMlp, addmm over [N, C] rows, no grad) and,
-// for reference, the same head run as 1x1 Conv1d layers (PIFu's way).
-//   bench_mlp_query [threads] [points]
+// for reference, the same head run as 1x1 Conv1d layers (PIFu's way), and
+// the factored form reconstruction uses (models/column_query.h): the pixel
+// feature's part of every input-reading layer once per column, `per_column`
+// points per column (a grid column near the surface holds about 20).
+//   bench_mlp_query [threads] [points] [per_column]
 #include <ATen/ops/cat.h>
 #include <ATen/ops/conv1d.h>
 #include <ATen/ops/leaky_relu.h>
 #include <ATen/ops/mm.h>
+#include <ATen/ops/randint.h>
 #include <ATen/ops/randn.h>
 #include <torch/autograd.h>
 
@@ -45,6 +49,7 @@ double best_seconds(const std::function<void()>& f, int reps = 5) {
 int main(int argc, char** argv) {
   const int threads = rafare::set_thread_count(argc > 1 ? std::atoi(argv[1]) : 0);
   const int64_t n = argc > 2 ? std::atoll(argv[2]) : 65536;
+  const int64_t per_column = std::max<int64_t>(1, argc > 3 ? std::atoll(argv[3]) : 20);
   torch::NoGradGuard no_grad;
   rafare::nn::SdfMlp mlp;  // the paper's head
   rafare::nn::init_weights(*mlp, /*seed=*/1);
@@ -85,6 +90,13 @@ int main(int argc, char** argv) {
       if (l + 1 < mlp->layers.size()) y = at::leaky_relu(y, 0.01);
     }
   });
+  // Factored: n / per_column distinct columns, their projections counted in the time.
+  const int64_t columns = std::max<int64_t>(1, n / per_column);
+  const at::Tensor shared = at::randn({columns, ch[0] - 1});
+  const at::Tensor index = at::randint(0, columns, {n}, at::TensorOptions().dtype(at::kLong));
+  const at::Tensor depth = at::randn({n});
+  const double t_factored = best_seconds([&] { (void)mlp->forward_projected(mlp->project_shared(shared), index, depth); });
+  const double factored = static_cast<double>(n) / t_factored;
   const double ceiling = static_cast<double>(n) / t_gemm, rate = static_cast<double>(n) / t_mlp,
                conv = static_cast<double>(n) / t_conv;
   std::printf("threads %d, %lld points per call, %.2f MFLOP per point\n", threads, static_cast<long long>(n),
@@ -92,5 +104,7 @@ int main(int argc, char** argv) {
   std::printf("sgemm at the head's shapes: %.1f GFLOP/s -> ceiling %.0f points/s\n", gflops, ceiling);
   std::printf("SdfMlp (addmm over rows):   %.0f points/s = %.0f%% of the ceiling\n", rate, 100 * rate / ceiling);
   std::printf("Conv1d head (PIFu's form):  %.0f points/s = %.0f%% of the ceiling\n", conv, 100 * conv / ceiling);
+  std::printf("factored by column (%lld points per column, reconstruction's form): %.0f points/s = %.2fx SdfMlp\n",
+              static_cast<long long>(per_column), factored, factored / rate);
   return 0;
 }

@@ -32,8 +32,8 @@ echo "## paper-size networks, sample $id, coarse to fine, 256^3"
 # and projected.
 echo "## paper-size networks, sample $id, dense, 128^3 (x8 queries at 256^3)"
 "$bin/rafare" reconstruct --model "$tmp/bundle" --image "$img" --parsing "$par" --out "$tmp/d.ply" --dense --resolution 128
-for quick in experiments/quick/bundle experiments/ablation/base_fine_norm/bundle; do
+for quick in experiments/quick/bundle experiments/demo/bundle experiments/demo_uniform/bundle; do
   [ -d "$quick" ] || continue
-  echo "## a trained quick model ($quick), same image, coarse to fine"
+  echo "## a trained embedded model ($quick), same image, coarse to fine"
   "$bin/rafare" reconstruct --model "$quick" --image "$img" --parsing "$par" --out "$tmp/q.ply"
 done
