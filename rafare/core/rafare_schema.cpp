@@ -66,6 +66,9 @@ void declare_stage_keys(Schema& s, const std::string& stage, const std::string& 
                  "fraction of the points drawn uniformly in the cube with their exact SDF from mesh.obj "
                  "(the far field); the rest from sdf_samples.npy",
                  Range{0.0, 1.0, false, true})
+      .add_float(p + "uniform_clamp", 0.0,
+                 "> 0: the uniform points' SDF clamped to +-this (cube units, DeepSDF's truncation); 0: exact",
+                 Range::at_least(0))
       .add_string(p + "optimizer", d.optimizer, "optimizer (RMSprop as released, Adam as pix2pixHD)",
                   {"rmsprop", "adam"})
       .add_float(p + "lr", d.lr, "base learning rate", Range::greater_than(0))

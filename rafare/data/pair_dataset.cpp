@@ -1,5 +1,6 @@
 #include "rafare/data/pair_dataset.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -144,6 +145,9 @@ void validate(const PairDatasetOptions& o) {
   if (!(o.uniform_fraction() >= 0 && o.uniform_fraction() < 1))
     throw Error("PairDatasetOptions::uniform_fraction is " + std::to_string(o.uniform_fraction()) +
                 ", expected a fraction in [0, 1)");
+  if (!(o.uniform_clamp() >= 0))
+    throw Error("PairDatasetOptions::uniform_clamp is " + std::to_string(o.uniform_clamp()) +
+                ", expected >= 0 (0: no clamp)");
   validate(o.augment());
 }
 
@@ -382,7 +386,9 @@ PairSample PairDataset::load(size_t index, int64_t epoch) const {
       const Eigen::Vector3d q(cube(point_rng), cube(point_rng), cube(point_rng));
       const std::array<double, 3> p = sim.apply(q.x(), q.y(), q.z());
       for (int j = 0; j < 3; ++j) pt[3 * i + j] = static_cast<float>(p[j]);
-      d[i] = db[i] = static_cast<float>(sim.scale * sdf(q));
+      double v = sdf(q);
+      if (o.uniform_clamp() > 0) v = std::clamp(v, -o.uniform_clamp(), o.uniform_clamp());
+      d[i] = db[i] = static_cast<float>(sim.scale * v);
     }
   }
 

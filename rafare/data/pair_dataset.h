@@ -46,6 +46,10 @@ struct PairDatasetOptions {
   // Each sample's mesh is read and its distance tree built on first use and
   // kept (about 8 MB per embedded sample).
   TORCH_ARG(double, uniform_fraction) = 0;
+  // > 0: the uniform points' d is clamped to [-uniform_clamp, uniform_clamp]
+  // (DeepSDF's truncation: still 1-Lipschitz, so coarse to fine stays exact,
+  // and far targets no longer dominate the squared loss); 0: exact d.
+  TORCH_ARG(double, uniform_clamp) = 0;
   TORCH_ARG(AugmentOptions, augment);
   // true: validate every sample at construction (decode all files, in parallel)
   // and drop the bad ones, listed by skipped(); false: construction only checks

@@ -114,7 +114,7 @@ RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
     d->config = sc;
     PairDatasetOptions o = pair_dataset_options_from_config(config, config.get_string("data.train_split"));
     if (sc.points > 0) o.points_per_item(sc.points);
-    o.uniform_fraction(sc.uniform_fraction);
+    o.uniform_fraction(sc.uniform_fraction).uniform_clamp(sc.uniform_clamp);
     d->dataset = std::make_unique<PairDataset>(o);
     d->loader = std::make_unique<PairDataLoader>(make_data_loader(*d->dataset, static_cast<size_t>(sc.batch_size),
                                                                   workers, true, seed + 17, true));

@@ -26,6 +26,7 @@ StageConfig stage_config_from(const Config& c, const std::string& stage) {
   s.points = c.get_int(p + "points");
   if (s.points == 0 && c.has("data.points_per_item")) s.points = c.get_int("data.points_per_item");
   s.uniform_fraction = c.get_float(p + "uniform_fraction");
+  s.uniform_clamp = c.get_float(p + "uniform_clamp");
   s.optimizer = c.get_string(p + "optimizer");
   s.betas = c.get_float_list(p + "betas");
   LrScheduleOptions& o = s.schedule;

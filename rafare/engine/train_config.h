@@ -24,6 +24,7 @@ struct StageConfig {
   bool enabled = true;
   int64_t epochs = 1, max_iters = 0, batch_size = 1, points = 0;
   double uniform_fraction = 0;  // of the points: uniform in the cube, SDF from mesh.obj
+  double uniform_clamp = 0;     // > 0: their SDF clamped to +-this
   std::string optimizer = "rmsprop";  // "rmsprop" | "adam"
   std::vector<double> betas{0.9, 0.999};
   LrScheduleOptions schedule;

@@ -406,6 +406,14 @@ TEST_F(PairDatasetTest, UniformPointsCarryTheMeshSdf) {
   }
   EXPECT_GT(outside, 50);  // most of the cube is far outside the sphere: the far field
 
+  // Clamped: the same points, d clamped (the band's untouched).
+  auto oc = o;
+  oc.uniform_clamp(0.1);
+  PairSample clamped = PairDataset(oc).get(0);
+  EXPECT_TRUE(clamped.points.equal(mixed.points));
+  EXPECT_TRUE(clamped.sdf.slice(0, 0, 300).equal(mixed.sdf.slice(0, 0, 300)));
+  EXPECT_TRUE(clamped.sdf.slice(0, 300).equal(du.clamp(-0.1, 0.1)));
+
   // Augmented: the points are mapped and d scaled like the band's.
   o.augment(AugmentOptions().enabled(true).flip_prob(0.0).scale_min(0.8).scale_max(0.8).translate(false));
   PairSample scaled = PairDataset(o).get(0);

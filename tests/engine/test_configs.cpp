@@ -91,6 +91,8 @@ TEST(Configs, DemoIsQuickWithAWiderLongerBase) {
   EXPECT_EQ(differing_keys(load("demo_uniform.yaml"), load("demo.yaml")),
             (std::set<std::string>{"train.base.uniform_fraction"}));
   EXPECT_EQ(load("demo_uniform.yaml").get_float("train.base.uniform_fraction"), 0.0625);
+  EXPECT_EQ(differing_keys(load("demo_uniform_clamp.yaml"), load("demo_uniform.yaml")),
+            (std::set<std::string>{"train.base.uniform_clamp"}));
 }
 
 TEST(Configs, EachConfigHasItsOwnRunFolder) {
