@@ -19,7 +19,6 @@
 #include "rafare/core/rafare_schema.h"
 #include "rafare/engine/model_bundle.h"
 #include "rafare/eval/grid_evaluator.h"
-#include "rafare/geometry/box_filter.h"
 #include "rafare/geometry/marching_cubes.h"
 #include "rafare/models/column_query.h"
 #include "rafare/models/hierarchical_sdf.h"
@@ -329,18 +328,8 @@ Reconstruction Reconstructor::reconstruct(const cv::Mat& image, const cv::Mat& p
 
   // 3. Composition.
   t = Clock::now();
-  at::Tensor sdf;
-  if (out.used_fine) {
-    // models::compose's box_k(base) + scale * fine, with the separable
-    // running-sum filter (O(R^3) whatever k, on every core) instead of the
-    // k^3 average pool: equal up to summation order.
-    geometry::Grid composed = geometry::box_filter(base.grid, int(k));
-    const float scale = float(m.model.hierarchy.fine_scale());
-    for (size_t n = 0; n < composed.values.size(); ++n) composed.values[n] += scale * fine_grid.values[n];
-    sdf = grid_tensor(composed);
-  } else {
-    sdf = grid_tensor(base.grid);
-  }
+  at::Tensor sdf = grid_tensor(base.grid);
+  if (out.used_fine) sdf = models::compose(sdf, grid_tensor(fine_grid), m.model.hierarchy);
   out.timing.compose = since(t);
 
   // 4. Carving and clean-up.

@@ -1,8 +1,8 @@
 #include "rafare/models/hierarchical_sdf.h"
 
-#include <ATen/ops/avg_pool3d.h>
+#include <ATen/ops/arange.h>
+#include <ATen/ops/clamp.h>
 #include <ATen/ops/mse_loss.h>
-#include <ATen/ops/replication_pad3d.h>
 #include <ATen/ops/zeros.h>
 
 #include <sstream>
@@ -44,13 +44,21 @@ at::Tensor box_filter3d(const at::Tensor& grid, int64_t k) {
   check_grid(grid, "box_filter3d grid");
   if (k < 1 || k % 2 == 0) throw Error("box_filter3d: k must be odd and >= 1, got " + std::to_string(k));
   if (k == 1) return grid.clone();
-  const int64_t p = k / 2;
-  // [N, C=1, D, H, W]; replicate padding = clamp-to-edge neighbours, so every
-  // window has k^3 real (repeated) values and the mean weights sum to one.
-  at::Tensor x = grid.dim() == 3 ? grid.unsqueeze(0).unsqueeze(0) : grid.unsqueeze(1);
-  x = at::replication_pad3d(x, {p, p, p, p, p, p});
-  x = at::avg_pool3d(x, {k, k, k}, {1, 1, 1});
-  return grid.dim() == 3 ? x.squeeze(0).squeeze(0) : x.squeeze(1);
+  const int64_t p = k / 2, r = grid.size(-1);
+  // Three separable 1D means (3k adds per node instead of a k^3 pool): along
+  // each axis the clamp-to-edge neighbours are gathered (so every window has
+  // k real, repeated values and the weights sum to one), then k shifted
+  // slices are summed.
+  const at::Tensor idx =
+      at::clamp(at::arange(-p, r + p, at::TensorOptions().dtype(at::kLong).device(grid.device())), 0, r - 1);
+  at::Tensor x = grid;
+  for (int64_t axis = grid.dim() - 3; axis < grid.dim(); ++axis) {
+    const at::Tensor padded = x.index_select(axis, idx);
+    at::Tensor sum = padded.narrow(axis, 0, r).clone();
+    for (int64_t t = 1; t < k; ++t) sum.add_(padded.narrow(axis, t, r));
+    x = sum.div_(static_cast<double>(k));
+  }
+  return x;
 }
 
 at::Tensor compose(const at::Tensor& base_grid, const at::Tensor& fine_grid, const HierarchicalSdfOptions& o) {

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <ATen/ops/eye.h>
+#include <ATen/ops/stack.h>
 #include <ATen/ops/rand.h>
 #include <ATen/ops/randn.h>
 #include <ATen/ops/tensor.h>
@@ -200,6 +201,14 @@ TEST(HierarchicalSdf, BoxFilterMatchesTheGeometryLayer) {
   const at::Tensor ours = rm::box_filter3d(t, 5);
   const at::Tensor expect = at::from_blob(const_cast<float*>(ref.values.data()), {r, r, r}, at::kFloat);
   EXPECT_LT((ours - expect).abs().max().item<double>(), 1e-6);
+  // k = 3, and a batch filtered item by item.
+  const rafare::geometry::Grid ref3 = rafare::geometry::box_filter(g, 3);
+  const at::Tensor expect3 = at::from_blob(const_cast<float*>(ref3.values.data()), {r, r, r}, at::kFloat);
+  EXPECT_LT((rm::box_filter3d(t, 3) - expect3).abs().max().item<double>(), 1e-6);
+  const at::Tensor batch = at::stack({t, -2 * t});
+  const at::Tensor filtered = rm::box_filter3d(batch, 5);
+  EXPECT_LT((filtered[0] - expect).abs().max().item<double>(), 1e-6);
+  EXPECT_LT((filtered[1] + 2 * expect).abs().max().item<double>(), 2e-6);
   // Batched, constant-preserving (clamp-to-edge), same shape.
   const at::Tensor c = at::full({2, 6, 6, 6}, 0.25f);
   EXPECT_TRUE(at::allclose(rm::box_filter3d(c, 5), c, 0, 1e-7));
