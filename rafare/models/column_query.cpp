@@ -2,7 +2,6 @@
 
 #include <ATen/ops/empty.h>
 #include <ATen/ops/from_blob.h>
-#include <ATen/ops/grid_sampler.h>
 #include <ATen/ops/zeros.h>
 
 #include <string>
@@ -63,8 +62,9 @@ at::Tensor ColumnQuery::query(const at::Tensor& column, const at::Tensor& depth)
     const at::Tensor rows = at::from_blob(fresh.data(), {int64_t(fresh.size())}, at::TensorOptions().dtype(at::kLong))
                                 .clone();
     const at::Tensor uv = uv_.index_select(0, rows).to(f.device(), f.scalar_type()).view({1, 1, -1, 2});
-    // bilinear, zeros, align_corners: as nn::pixel_aligned_rows.
-    const at::Tensor shared = at::grid_sampler(f, uv, 0, 0, true).view({f.size(1), -1}).t().contiguous();
+    // As nn::pixel_aligned_rows.
+    const at::Tensor shared =
+        nn::sample_features(f, uv, net_.query_options().interpolation()).view({f.size(1), -1}).t().contiguous();
     const std::vector<at::Tensor> parts = net_.mlp()->project_shared(shared);
     const at::Tensor dst = rows.to(f.device());
     for (size_t l = 0; l < parts.size(); ++l) projected_[l].index_copy_(0, dst, parts[l]);

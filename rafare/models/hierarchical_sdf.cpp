@@ -3,6 +3,9 @@
 #include <ATen/ops/arange.h>
 #include <ATen/ops/clamp.h>
 #include <ATen/ops/mse_loss.h>
+#include <ATen/ops/relu.h>
+#include <ATen/ops/sign.h>
+#include <ATen/ops/where.h>
 #include <ATen/ops/zeros.h>
 
 #include <sstream>
@@ -64,7 +67,7 @@ at::Tensor box_filter3d(const at::Tensor& grid, int64_t k) {
 at::Tensor compose(const at::Tensor& base_grid, const at::Tensor& fine_grid, const HierarchicalSdfOptions& o) {
   check_grid(base_grid, "compose base_grid");
   check_same_shape(base_grid, fine_grid, "compose base_grid vs fine_grid");
-  return box_filter3d(base_grid, o.box_size()) + fine_grid * o.fine_scale();
+  return (o.filters_base() ? box_filter3d(base_grid, o.box_size()) : base_grid) + fine_grid * o.fine_scale();
 }
 
 at::Tensor fine_target(const at::Tensor& d, const at::Tensor& d_box, const at::Tensor& base_pred,
@@ -74,7 +77,7 @@ at::Tensor fine_target(const at::Tensor& d, const at::Tensor& d_box, const at::T
     return d - d_box;
   }
   check_same_shape(d, base_pred, "fine_target d vs base_pred");
-  return d - base_pred.detach();
+  return (d - base_pred.detach()) / o.fine_scale();
 }
 
 at::Tensor stacked_mse(const std::vector<at::Tensor>& predictions, const at::Tensor& target) {
@@ -83,6 +86,33 @@ at::Tensor stacked_mse(const std::vector<at::Tensor>& predictions, const at::Ten
   for (size_t i = 0; i < predictions.size(); ++i) {
     check_same_shape(predictions[i], target, "stacked_mse prediction " + std::to_string(i) + " vs target");
     at::Tensor l = at::mse_loss(predictions[i], target);
+    total = total.defined() ? total + l : l;
+  }
+  return total / static_cast<double>(predictions.size());
+}
+
+SdfLoss parse_sdf_loss(const std::string& name, const std::string& what) {
+  if (name == "mse") return SdfLoss::kMse;
+  if (name == "l1") return SdfLoss::kL1;
+  throw Error(what + ": unknown loss '" + name + "', expected one of: mse, l1");
+}
+
+at::Tensor sdf_point_loss(const at::Tensor& pred, const at::Tensor& target, const SdfLossOptions& o) {
+  check_same_shape(pred, target, "sdf loss prediction vs target");
+  const double t = o.truncation();
+  if (!(t >= 0)) throw Error("sdf loss: truncation must be >= 0, got " + std::to_string(t));
+  at::Tensor r = pred - target;
+  if (t > 0) r = at::where(target.abs() >= t, at::relu(t - at::sign(target) * pred), r);
+  return o.kind() == SdfLoss::kMse ? r.square().mean() : r.abs().mean();
+}
+
+at::Tensor sdf_loss(const std::vector<at::Tensor>& predictions, const at::Tensor& target, const SdfLossOptions& o) {
+  if (o.kind() == SdfLoss::kMse && o.truncation() == 0) return stacked_mse(predictions, target);
+  if (predictions.empty()) throw Error("sdf_loss: no predictions");
+  at::Tensor total;
+  for (size_t i = 0; i < predictions.size(); ++i) {
+    check_same_shape(predictions[i], target, "sdf_loss prediction " + std::to_string(i) + " vs target");
+    const at::Tensor l = sdf_point_loss(predictions[i], target, o);
     total = total.defined() ? total + l : l;
   }
   return total / static_cast<double>(predictions.size());

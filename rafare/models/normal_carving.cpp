@@ -1,12 +1,16 @@
 #include "rafare/models/normal_carving.h"
 
-#include <ATen/ops/adaptive_avg_pool2d.h>
 #include <ATen/ops/arange.h>
 #include <ATen/ops/cat.h>
 #include <ATen/ops/conv2d.h>
+#include <ATen/ops/grid_sampler.h>
+#include <ATen/ops/stack.h>
+#include <ATen/ops/upsample_bilinear2d.h>
 #include <ATen/ops/replication_pad2d.h>
 #include <ATen/ops/zeros.h>
 
+#include <algorithm>
+#include <cmath>
 #include <sstream>
 #include <string>
 
@@ -45,12 +49,15 @@ at::Tensor correlate_replicate(const at::Tensor& x, const at::Tensor& w) {
 }  // namespace
 
 NormalCarvingImpl::NormalCarvingImpl(const NormalCarvingOptions& o) : options(o) {
-  if (o.erosion_radius() < 0 || o.blur_radius() < 0) {
-    throw Error("NormalCarving: erosion_radius and blur_radius must be >= 0, found " +
+  if (!(o.erosion_radius() >= 0) || !(o.blur_radius() >= 0)) {
+    throw Error("NormalCarving: erosion_radius and blur_radius must be >= 0 (cube units), found " +
                 std::to_string(o.erosion_radius()) + " and " + std::to_string(o.blur_radius()));
   }
+  if (!(o.gain() >= 0)) throw Error("NormalCarving: gain must be >= 0 (cube units^2), found " + std::to_string(o.gain()));
   if (o.resolution() < 2) throw Error("NormalCarving: resolution must be >= 2, found " + std::to_string(o.resolution()));
 }
+
+double NormalCarvingImpl::pixel_size(int64_t width) { return 2.0 / static_cast<double>(std::max<int64_t>(2, width) - 1); }
 
 at::Tensor NormalCarvingImpl::kernels(CarvingKernel kernel) {
   at::Tensor k = at::zeros({2, 7, 7}, at::kDouble);
@@ -73,12 +80,13 @@ at::Tensor NormalCarvingImpl::kernels(CarvingKernel kernel) {
   return k;
 }
 
-at::Tensor NormalCarvingImpl::disk(int64_t radius) {
-  const int64_t n = 2 * radius + 1;
+at::Tensor NormalCarvingImpl::disk(double rho) {
+  const int64_t radius = static_cast<int64_t>(std::floor(rho + 1e-9)), n = 2 * radius + 1;
   at::Tensor k = at::zeros({n, n}, at::kDouble);
   auto a = k.accessor<double, 2>();
+  const double r2 = rho * rho + 1e-9;
   for (int64_t y = -radius; y <= radius; ++y) {
-    for (int64_t x = -radius; x <= radius; ++x) a[y + radius][x + radius] = (x * x + y * y <= radius * radius) ? 1.0 : 0.0;
+    for (int64_t x = -radius; x <= radius; ++x) a[y + radius][x + radius] = (double(x * x + y * y) <= r2) ? 1.0 : 0.0;
   }
   return k;
 }
@@ -92,30 +100,51 @@ at::Tensor NormalCarvingImpl::raw_displacement(const at::Tensor& normals) const 
   return correlate_replicate(xy, w);
 }
 
+at::Tensor NormalCarvingImpl::working_map(const at::Tensor& map) const {
+  const int64_t w = options.map_resolution();
+  if (w <= 0 || (map.size(-1) == w && map.size(-2) == w)) return map;
+  // align_corners: pixel centres at the cube's +-1 at any size (the maps' frame).
+  return at::upsample_bilinear2d(map, {w, w}, true);
+}
+
+at::Tensor NormalCarvingImpl::divergence(const at::Tensor& normals) const {
+  check_normals(normals, "normals");
+  const at::Tensor n = working_map(normals);
+  return raw_displacement(n) / (84.0 * pixel_size(n.size(-1)));
+}
+
 at::Tensor NormalCarvingImpl::mask_weight(const at::Tensor& face_mask) const {
   const at::Tensor m = as_mask4(face_mask, at::Tensor(), "face_mask");
   const auto opt = m.is_floating_point() ? m.options() : m.options().dtype(at::kFloat);
   at::Tensor w = (m.to(opt) > 0.5).to(opt);
-  if (options.erosion_radius() > 0) {
+  const double h = pixel_size(m.size(-1));
+  const double erosion = options.erosion_radius() / h, blur = options.blur_radius() / h;
+  if (erosion >= 1) {
     // A pixel survives when no non-face pixel lies within the disk.
-    const at::Tensor dk = disk(options.erosion_radius()).to(opt).view({1, 1, 2 * options.erosion_radius() + 1, -1});
+    const at::Tensor d = disk(erosion);
+    const at::Tensor dk = d.to(opt).view({1, 1, d.size(0), d.size(1)});
     w = (correlate_replicate(1.0 - w, dk) < 0.5).to(opt);
   }
-  if (options.blur_radius() > 0) {
-    at::Tensor dk = disk(options.blur_radius());
-    dk = (dk / dk.sum()).to(opt).view({1, 1, 2 * options.blur_radius() + 1, -1});
+  if (blur >= 1) {
+    const at::Tensor d = disk(blur);
+    const at::Tensor dk = (d / d.sum()).to(opt).view({1, 1, d.size(0), d.size(1)});
     w = correlate_replicate(w, dk).clamp(0.0, 1.0);  // rounding of the normalised disk
   }
   return w;
 }
 
 at::Tensor NormalCarvingImpl::grid_displacement(const at::Tensor& normals, const at::Tensor& face_mask) const {
-  const at::Tensor disp = raw_displacement(normals);
-  const at::Tensor w = mask_weight(as_mask4(face_mask, normals, "face_mask")).to(disp.options());
-  const int64_t R = options.resolution();
-  const at::Tensor d = at::adaptive_avg_pool2d(disp * w, {R, R}).squeeze(1);  // [B, rows, cols]
-  // [b, r, c] -> [b, i = c, j = R - 1 - r].
-  return d.flip({1}).transpose(1, 2).contiguous();
+  const at::Tensor mask = as_mask4(face_mask, normals, "face_mask");
+  const auto opt = normals.options();
+  const at::Tensor m = working_map(mask.to(opt));  // a resampled binary mask: kept where mostly face
+  const at::Tensor shift = options.gain() * divergence(normals) * mask_weight((m > 0.5).to(opt));
+  // Node (i, j) reads the map at (u, v) = (x_i, -y_j), grid[b, i, j] = (u, v).
+  const int64_t R = options.resolution(), B = normals.size(0);
+  const at::Tensor t = at::arange(R, normals.options()) * (2.0 / R) - 1.0;  // x_i = y_i
+  const at::Tensor grid = at::stack({t.view({R, 1}).expand({R, R}), -t.view({1, R}).expand({R, R})}, 2)
+                              .unsqueeze(0)
+                              .expand({B, R, R, 2});
+  return at::grid_sampler(shift, grid, 0, 1, true).squeeze(1);  // bilinear, border, align_corners
 }
 
 at::Tensor NormalCarvingImpl::forward(const at::Tensor& sdf, const at::Tensor& normal_front,
@@ -140,8 +169,7 @@ at::Tensor NormalCarvingImpl::forward(const at::Tensor& sdf, const at::Tensor& n
   const at::Tensor db = grid_displacement(normal_back, face_mask).to(s4.options()).unsqueeze(-1);
   // z_k = -1 + 2k/R >= 0  <=>  2k >= R.
   const at::Tensor front = (at::arange(R, s4.options().dtype(at::kLong)) * 2 >= R).to(s4.options());  // [R] over k
-  const double sc = options.scale();
-  const at::Tensor out = s4 - sc * df * front + sc * db * (1.0 - front);
+  const at::Tensor out = s4 - df * front - db * (1.0 - front);
   return batched ? out : out.squeeze(0);
 }
 

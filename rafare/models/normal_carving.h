@@ -43,21 +43,41 @@
 // flip_ny = false (which sense its maps' G channel had is not published: with
 // y-down maps the two agree).
 //
-// ---- Mask, resolution, application ----
+// ---- Units: everything in cube units, whatever the map's resolution ----
+// A W-pixel map spans the cube's [-1, 1] with pixel centres 2/(W - 1) apart
+// (h, cube units per pixel). On a linear field the kernel response is 84 x the
+// change of n per pixel, so
+//   div(r, c) = disp(r, c) / (84 h)
+// is the divergence of (n_x, n_y') per cube unit (~ the surface's mean
+// curvature x 2 for small slopes), the same at any W. The surface is moved
+// along its outward normal by
+//   shift = gain * div                      (cube units; gain in cube units^2)
+// The released 0.0005 per kernel unit at 512 px is gain = 0.0005 * 84 * 2/511
+// (kReleasedGain); its 7 px radii are 7 * 2/511 cube units (kReleasedRadius).
+// A sphere of radius r has div = 2/r: its surface moves by 2 gain / r (0.084
+// voxels of a 256 grid at r = 0.5 with the released gain).
+//
+// Maps of another size than map_resolution (512) are first resampled to it
+// (bilinear, align_corners), mask included (kept where > 0.5), so that the
+// 7x7 kernel's smoothing covers the same patch of face at any input size.
+//
+// ---- Mask, registration, application ----
 // weight = blur(erode(face_mask, disk(erosion_radius)), disk(blur_radius) / |disk|),
-//   disk(r) = {(dy, dx) : dy^2 + dx^2 <= r^2} (skimage's disk); erosion treats
-//   outside pixels as replicated, the blur replicates too ('nearest'). Radius 0
-//   skips the step. disp is multiplied by weight, so it is 0 off the face and
-//   on its border band.
-// Then averaged to R x R (area / adaptive average pooling: the exact 2x2 block
-//   mean for 512 -> 256; the released code averages only the two diagonal pixels
-//   of each block).
-// Image (row r, column c) of the R x R map -> grid column (i, j) = (c, R - 1 - r):
-//   rows go down, j goes up (the released np.flip(disp.T, axis=1)).
-// sdf[i, j, k] -= scale * disp_front(i, j)  for z_k >= 0 (k >= R/2),
-// sdf[i, j, k] += scale * disp_back(i, j)   for z_k <  0,
-// over the whole half volume, as released. A positive front disp lowers the
-// SDF: the front surface moves outward (toward +z).
+//   disk(rho) = {(dy, dx) : dy^2 + dx^2 <= rho^2} with rho = radius / h pixels
+//   (skimage's disk for integer rho); erosion treats outside pixels as
+//   replicated, the blur replicates too ('nearest'). Radius 0 skips the step.
+//   shift is multiplied by weight, so it is 0 off the face and on its border band.
+// Grid node (i, j) (x = -1 + 2i/R, y = -1 + 2j/R) reads the map where the
+// camera sees it, bilinearly at (u, v) = (x, -y) with align_corners (column
+// (x + 1)/2 (W - 1), row (1 - y)/2 (H - 1)), the frame of the queries
+// (nn::pixel_aligned_rows), so map and SDF are registered exactly at any R and W.
+// Both halves move outward along their own normals (the back map holds the
+// far surface's outward normals, for which a convex back also has div > 0):
+//   sdf[i, j, k] -= shift_front(i, j)  for z_k >= 0 (k >= R/2),
+//   sdf[i, j, k] -= shift_back(i, j)   for z_k <  0,
+// over the whole half volume, as released. (The released code adds the back
+// term, which moves a convex back toward the camera: a sphere would drift
+// forward instead of keeping its place.)
 #include <cstdint>
 
 #include <ATen/core/Tensor.h>
@@ -69,13 +89,25 @@ namespace rafare::models {
 
 enum class CarvingKernel { kSobel7, kSignRamp7 };
 
+// The released 0.0005 per kernel unit at 512 px, in cube units^2, and its 7 px
+// mask radii in cube units (see Units above).
+constexpr double kReleasedGain = 0.0005 * 84.0 * 2.0 / 511.0;
+constexpr double kReleasedRadius = 7.0 * 2.0 / 511.0;
+
 struct NormalCarvingOptions {
   TORCH_ARG(CarvingKernel, kernel) = CarvingKernel::kSobel7;
-  TORCH_ARG(double, scale) = 0.0005;
-  TORCH_ARG(int64_t, erosion_radius) = 7;
-  TORCH_ARG(int64_t, blur_radius) = 7;
+  // Surface shift per unit of normal divergence (cube units^2).
+  TORCH_ARG(double, gain) = kReleasedGain;
+  // Mask erosion and blur radii (cube units).
+  TORCH_ARG(double, erosion_radius) = kReleasedRadius;
+  TORCH_ARG(double, blur_radius) = kReleasedRadius;
   // R of the SDF grid the displacement is applied to.
   TORCH_ARG(int64_t, resolution) = 256;
+  // The map size the kernel and the mask work at (0: the maps' own): maps of
+  // another size are resampled to it first (bilinear, align_corners), so the
+  // 7x7 kernel's footprint is the same patch of the face at any input size
+  // (the released 512 px).
+  TORCH_ARG(int64_t, map_resolution) = 512;
   TORCH_ARG(bool, flip_ny) = true;
 };
 
@@ -85,14 +117,22 @@ class NormalCarvingImpl : public torch::nn::Module {
 
   // The kernels [2, 7, 7] (Kx, Ky) of `kernel`, float64 CPU, cross-correlation form.
   static at::Tensor kernels(CarvingKernel kernel);
-  // The binary disk(r) [2r + 1, 2r + 1], float64 CPU.
-  static at::Tensor disk(int64_t radius);
+  // The binary disk(rho) [2 floor(rho) + 1, same], float64 CPU (rho in pixels).
+  static at::Tensor disk(double rho);
+  // Cube units per pixel of a W-pixel map: 2 / (W - 1).
+  static double pixel_size(int64_t width);
 
-  // disp [B, 1, H, W] of normals [B, 3, H, W], unmasked.
+  // disp [B, 1, H, W] of normals [B, 3, H, W], the kernel response, unmasked.
   at::Tensor raw_displacement(const at::Tensor& normals) const;
+  // map [B, C, H, W] resampled to map_resolution (the same tensor when it has that size).
+  at::Tensor working_map(const at::Tensor& map) const;
+  // div [B, 1, M, M] (M = map_resolution, or H): the divergence of the normal
+  // field per cube unit, unmasked.
+  at::Tensor divergence(const at::Tensor& normals) const;
   // weight [B, 1, H, W] in [0, 1] of face_mask ([B, 1, H, W] or [B, H, W]).
   at::Tensor mask_weight(const at::Tensor& face_mask) const;
-  // The masked displacement on the grid: [B, R, R] indexed [b, i, j] (x, y).
+  // The masked shift (cube units, gain * div * weight) at the grid columns:
+  // [B, R, R] indexed [b, i, j] (x, y).
   at::Tensor grid_displacement(const at::Tensor& normals, const at::Tensor& face_mask) const;
   // Carves sdf ([R, R, R] or [B, R, R, R]) out of place; same shape returned.
   at::Tensor forward(const at::Tensor& sdf, const at::Tensor& normal_front, const at::Tensor& normal_back,

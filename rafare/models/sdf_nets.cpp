@@ -1,5 +1,7 @@
 #include "rafare/models/sdf_nets.h"
 
+#include <ATen/ops/avg_pool2d.h>
+
 #include <sstream>
 
 #include "rafare/core/error.h"
@@ -37,7 +39,7 @@ std::vector<at::Tensor> PixelAlignedNetImpl::query(const at::Tensor& points, con
   std::vector<at::Tensor> out;
   const size_t first = is_training() ? 0 : features_.size() - 1;
   for (size_t i = first; i < features_.size(); ++i)
-    out.push_back(nn::query_head(*head_, features_[i], uvz, query_options_.depth_scale()));
+    out.push_back(nn::query_head(*head_, features_[i], uvz, query_options_.depth_scale(), query_options_.interpolation()));
   return out;
 }
 
@@ -54,7 +56,21 @@ BaseSdfNetImpl::BaseSdfNetImpl(const BaseSdfNetOptions& o) : PixelAlignedNetImpl
   register_module("head", mlp());
 }
 
-std::vector<at::Tensor> BaseSdfNetImpl::encode(const at::Tensor& images) { return backbone->forward(images); }
+namespace {
+
+at::Tensor downsampled(const at::Tensor& images, int64_t k, const std::string& what) {
+  if (k <= 1) return images;
+  if (images.dim() != 4 || images.size(2) % k != 0 || images.size(3) % k != 0)
+    throw Error(what + ": images " + shape_of(images) + " must have H and W divisible by input_downsample " +
+                std::to_string(k));
+  return at::avg_pool2d(images, {k, k}, {k, k});
+}
+
+}  // namespace
+
+std::vector<at::Tensor> BaseSdfNetImpl::encode(const at::Tensor& images) {
+  return backbone->forward(downsampled(images, options.input_downsample(), "BaseSdfNet"));
+}
 
 FineSdfNetImpl::FineSdfNetImpl(const FineSdfNetOptions& o) : PixelAlignedNetImpl(o.head(), o.query()), options(o) {
   check_head_width(o.head(), o.backbone().features(), "FineSdfNet");
@@ -71,6 +87,8 @@ OccupancyNetImpl::OccupancyNetImpl(const OccupancyNetOptions& o)
   register_module("head", mlp());
 }
 
-std::vector<at::Tensor> OccupancyNetImpl::encode(const at::Tensor& images) { return backbone->forward(images); }
+std::vector<at::Tensor> OccupancyNetImpl::encode(const at::Tensor& images) {
+  return backbone->forward(downsampled(images, options.input_downsample(), "OccupancyNet"));
+}
 
 }  // namespace rafare::models

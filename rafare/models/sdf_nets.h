@@ -54,8 +54,13 @@ class PixelAlignedNetImpl : public torch::nn::Module {
 };
 
 // f_base: HGFilter + the RAFaRe SDF head (FACTS.md 1, f_base). Predicts d.
+// input_downsample k > 1: the images are area-averaged by k before the
+// backbone (f_base recovers the large-scale shape, which a k-times smaller
+// image still shows; the feature maps keep their [-1, 1] frame, so queries are
+// unchanged). H and W must then be divisible by k * stride * 2^hg_depth.
 struct BaseSdfNetOptions {
   TORCH_ARG(nn::HGFilterOptions, backbone) = nn::HGFilterOptions();
+  TORCH_ARG(int64_t, input_downsample) = 1;
   // filter_channels[0] must be backbone.hourglass_dim + 1 (the depth channel).
   TORCH_ARG(nn::SdfMlpOptions, head) = nn::SdfMlpOptions();
   TORCH_ARG(nn::PixelQueryOptions, query) = nn::PixelQueryOptions();
@@ -98,6 +103,7 @@ TORCH_MODULE(FineSdfNet);
 // occupancy_labels(d) = (d < 0) with MSE (rafare/models/hierarchical_sdf.h).
 struct OccupancyNetOptions {
   TORCH_ARG(nn::HGFilterOptions, backbone) = nn::HGFilterOptions();
+  TORCH_ARG(int64_t, input_downsample) = 1;  // as BaseSdfNetOptions'
   TORCH_ARG(nn::SdfMlpOptions, head) = nn::SdfMlpOptions::pifu_occupancy();
   TORCH_ARG(nn::PixelQueryOptions, query) = nn::PixelQueryOptions();
 };

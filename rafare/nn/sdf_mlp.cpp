@@ -153,7 +153,13 @@ at::Tensor inside_image(const at::Tensor& uvz) {
   return (u >= -1.0) & (u <= 1.0) & (v >= -1.0) & (v <= 1.0);
 }
 
-at::Tensor pixel_aligned_rows(const at::Tensor& features, const at::Tensor& uvz, double depth_scale) {
+at::Tensor sample_features(const at::Tensor& features, const at::Tensor& uv, FeatureInterpolation mode) {
+  // grid_sampler modes: 0 bilinear, 2 bicubic; padding 0 = zeros; align_corners.
+  return at::grid_sampler(features, uv, mode == FeatureInterpolation::kBicubic ? 2 : 0, 0, true);
+}
+
+at::Tensor pixel_aligned_rows(const at::Tensor& features, const at::Tensor& uvz, double depth_scale,
+                              FeatureInterpolation mode) {
   if (!features.defined() || features.dim() != 4)
     throw Error("features: expected [B, C, H, W], got " +
                 (features.defined() ? shape_of(features) : std::string("undefined")));
@@ -163,17 +169,18 @@ at::Tensor pixel_aligned_rows(const at::Tensor& features, const at::Tensor& uvz,
   check_same_device(features, uvz, "pixel_aligned_rows");
   const int64_t b = features.size(0), c = features.size(1), n = uvz.size(1);
   const at::Tensor uv = uvz.narrow(2, 0, 2).unsqueeze(1).to(features.scalar_type());  // [B, 1, N, 2]
-  // mode 0 = bilinear, padding 0 = zeros: F.grid_sample's defaults in the released index().
-  at::Tensor sampled = at::grid_sampler(features, uv, 0, 0, true);  // [B, C, 1, N]
+  // Bilinear with zeros: F.grid_sample's defaults in the released index().
+  at::Tensor sampled = sample_features(features, uv, mode);  // [B, C, 1, N]
   sampled = sampled.squeeze(2).transpose(1, 2);                      // [B, N, C]
   const at::Tensor z = uvz.narrow(2, 2, 1).to(features.scalar_type()) * depth_scale;  // [B, N, 1]
   return at::cat({sampled, z}, 2).reshape({b * n, c + 1});
 }
 
-at::Tensor query_head(SdfMlpImpl& head, const at::Tensor& features, const at::Tensor& uvz, double depth_scale) {
+at::Tensor query_head(SdfMlpImpl& head, const at::Tensor& features, const at::Tensor& uvz, double depth_scale,
+                      FeatureInterpolation mode) {
   if (head.out_channels() != 1)
     throw Error("query_head: the head must have 1 output channel, has " + std::to_string(head.out_channels()));
-  at::Tensor rows = pixel_aligned_rows(features, uvz, depth_scale);
+  at::Tensor rows = pixel_aligned_rows(features, uvz, depth_scale, mode);
   if (rows.size(1) != head.in_channels())
     throw Error("query_head: features have " + std::to_string(rows.size(1) - 1) + " channels + depth = " +
                 std::to_string(rows.size(1)) + ", the head expects " + std::to_string(head.in_channels()));

@@ -77,11 +77,17 @@ class SdfMlpImpl : public torch::nn::Module {
 };
 TORCH_MODULE(SdfMlp);
 
+// How the feature map is read at a point's (u, v): bilinear (the released
+// index(), C0: the surface it yields kinks along every feature-cell edge) or
+// bicubic (Keys a = -0.75, grid_sample's, C1 across cells).
+enum class FeatureInterpolation { kBilinear, kBicubic };
+
 // The depth channel of the query (the released DepthNormalizer):
 // z * (input_size / 2) / z_size, integer halving as there; 512, 200 -> 1.28 z.
 struct PixelQueryOptions {
   TORCH_ARG(int64_t, input_size) = 512;
   TORCH_ARG(double, z_size) = 200.0;
+  TORCH_ARG(FeatureInterpolation, interpolation) = FeatureInterpolation::kBilinear;
 
  public:  // (TORCH_ARG leaves the access private.)
   double depth_scale() const { return static_cast<double>(input_size_ / 2) / z_size_; }
@@ -96,14 +102,19 @@ at::Tensor project_points(const at::Tensor& points, const at::Tensor& calib);
 // uvz [B, N, >=2] -> [B, N] bool: u and v in [-1, 1] (inclusive, as released).
 at::Tensor inside_image(const at::Tensor& uvz);
 
-// Bilinear grid_sample of features [B, C, H, W] at (u, v) = uvz[..., :2]
-// (align_corners=True: u = -1 is column 0's centre, u = 1 column W-1's; zeros
-// outside), then the depth channel uvz[..., 2] * depth_scale appended:
-// rows [B*N, C+1], batch-major (row b*N + n).
-at::Tensor pixel_aligned_rows(const at::Tensor& features, const at::Tensor& uvz, double depth_scale);
+// grid_sample of features [B, C, H, W] at (u, v) = uvz[..., :2] (bilinear or
+// bicubic; align_corners=True: u = -1 is column 0's centre, u = 1 column
+// W-1's; zeros outside), then the depth channel uvz[..., 2] * depth_scale
+// appended: rows [B*N, C+1], batch-major (row b*N + n).
+at::Tensor pixel_aligned_rows(const at::Tensor& features, const at::Tensor& uvz, double depth_scale,
+                              FeatureInterpolation mode = FeatureInterpolation::kBilinear);
+
+// Just the sampling: features [B, C, H, W] at uv [B, 1, N, 2] -> [B, C, 1, N].
+at::Tensor sample_features(const at::Tensor& features, const at::Tensor& uv, FeatureInterpolation mode);
 
 // The whole query: head(pixel_aligned_rows(...)) reshaped to [B, N], times the
 // inside_image mask (outside points predict exactly 0). head's out_channels must be 1.
-at::Tensor query_head(SdfMlpImpl& head, const at::Tensor& features, const at::Tensor& uvz, double depth_scale);
+at::Tensor query_head(SdfMlpImpl& head, const at::Tensor& features, const at::Tensor& uvz, double depth_scale,
+                      FeatureInterpolation mode = FeatureInterpolation::kBilinear);
 
 }  // namespace rafare::nn

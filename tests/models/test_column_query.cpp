@@ -103,6 +103,15 @@ TEST(ColumnQuery, MatchesQueryOnBaseNet) {
   expect_parity(*net, 4);
 }
 
+TEST(ColumnQuery, MatchesQueryWithBicubicFeatures) {
+  rm::BaseSdfNet net(rm::BaseSdfNetOptions()
+                         .backbone(small_hg())
+                         .head(rn::SdfMlpOptions().filter_channels({33, 64, 32, 16, 8, 1}))
+                         .query(rn::PixelQueryOptions().interpolation(rn::FeatureInterpolation::kBicubic)));
+  rn::init_weights(*net, 6);
+  expect_parity(*net, 4);
+}
+
 TEST(ColumnQuery, MatchesQueryOnFineNet) {
   rm::FineSdfNet net(rm::FineSdfNetOptions()
                          .backbone(rn::EqualConvOptions().stem_channels(16).mid_channels(32).features(32).norm_groups(8))

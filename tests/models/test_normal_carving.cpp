@@ -11,8 +11,12 @@
 #include <ATen/ops/stack.h>
 #include <ATen/ops/zeros.h>
 
+#include <array>
+#include <cmath>
+#include <cstdio>
 #include <functional>
 
+#include "rafare/models/hierarchical_sdf.h"
 #include "rafare/models/normal_carving.h"
 #include "tests/expect_error.h"
 
@@ -100,8 +104,11 @@ TEST(NormalCarving, LinearFieldsGiveTheDocumentedConstant) {
 }
 
 TEST(NormalCarving, MaskWeightZeroesOffFaceAndBorderBand) {
-  NormalCarving carve;  // erosion 7, blur 7
-  at::Tensor mask = at::zeros({1, 1, 64, 64});
+  // Radii of 7 px of this 64 px map, in cube units.
+  const double px = NormalCarvingImpl::pixel_size(64);
+  EXPECT_DOUBLE_EQ(px, 2.0 / 63);
+  NormalCarving carve(NormalCarvingOptions().erosion_radius(7 * px).blur_radius(7 * px));
+  at::Tensor mask = at::zeros({1, 1, 64, 64});  // (mask_weight works at the mask's own size)
   mask.narrow(2, 8, 48).narrow(3, 8, 48).fill_(1.0);  // face on rows/cols 8..55
   const at::Tensor w = carve->mask_weight(mask);
   EXPECT_EQ(w.sizes(), mask.sizes());
@@ -118,56 +125,210 @@ TEST(NormalCarving, MaskWeightZeroesOffFaceAndBorderBand) {
   EXPECT_TRUE(raw->mask_weight(mask).equal(mask));
   // A face touching the image border is not eroded there (outside replicated).
   EXPECT_NEAR(carve->mask_weight(at::ones({1, 64, 64})).min().item<double>(), 1.0, 1e-5);
+  // The released defaults are 7 px at 512 px: disk(7) there, disk(3.49) at 256.
+  EXPECT_NEAR(NormalCarvingOptions().erosion_radius() / NormalCarvingImpl::pixel_size(512), 7.0, 1e-12);
+  EXPECT_EQ(NormalCarvingImpl::disk(7.0 * 255 / 511).sum().item<double>(), 37.0);  // skimage's disk(3)
 }
 
-TEST(NormalCarving, GridFrameMapping) {
-  NormalCarving carve(NormalCarvingOptions().resolution(16).kernel(CarvingKernel::kSignRamp7));
+// Normals [1, 3, W, W] of the field n(x, y) given in the cube frame, sampled at
+// each pixel's centre (column (x + 1)/2 (W - 1), row (1 - y)/2 (W - 1)).
+at::Tensor cube_field(int64_t w, const std::function<std::array<double, 3>(double, double)>& n) {
+  at::Tensor t = at::zeros({1, 3, w, w}, at::kDouble);
+  auto a = t.accessor<double, 4>();
+  for (int64_t r = 0; r < w; ++r)
+    for (int64_t c = 0; c < w; ++c) {
+      const auto v = n(-1 + 2.0 * c / (w - 1), 1 - 2.0 * r / (w - 1));
+      for (int ch = 0; ch < 3; ++ch) a[0][ch][r][c] = v[ch];
+    }
+  return t;
+}
+
+// Divergence per cube unit, whatever the map size: n = (a x^2, a y^2) has
+// div = 2a(x + y) (flip_ny: n_y' = -n_y with rows going down, so its
+// derivative along rows is +2a y per cube unit).
+TEST(NormalCarving, DivergenceIsPerCubeUnit) {
+  const double a = 0.3;
+  for (int64_t w : {64, 128}) {
+    NormalCarving carve(NormalCarvingOptions().map_resolution(0));  // at the map's own size
+    const at::Tensor n = cube_field(w, [&](double x, double y) { return std::array<double, 3>{a * x * x, a * y * y, 1}; });
+    const at::Tensor div = carve->divergence(n);
+    double worst = 0;
+    for (int64_t r = 4; r < w - 4; ++r)
+      for (int64_t c = 4; c < w - 4; ++c) {
+        const double x = -1 + 2.0 * c / (w - 1), y = 1 - 2.0 * r / (w - 1);
+        worst = std::max(worst, std::abs(div[0][0][r][c].item<double>() - 2 * a * (x + y)));
+      }
+    EXPECT_LT(worst, 1e-9) << w;
+  }
+}
+
+// Node (i, j) reads the map exactly where the queries see it: at
+// (u, v) = (x_i, -y_j). A shift linear in (x, y) is read back exactly at every
+// node, which a one-pixel registration error would break.
+TEST(NormalCarving, GridNodesAreRegisteredToTheirPixels) {
+  const double a = 0.3, gain = 1e-3;
+  for (int64_t R : {16, 32}) {
+    for (int64_t w : {32, 64, 100}) {
+      NormalCarving carve(
+          NormalCarvingOptions().resolution(R).gain(gain).erosion_radius(0).blur_radius(0).map_resolution(0));
+      const at::Tensor n = cube_field(w, [&](double x, double y) { return std::array<double, 3>{a * x * x, a * y * y, 1}; });
+      const at::Tensor g = carve->grid_displacement(n, at::ones({1, 1, w, w}, at::kDouble));
+      ASSERT_EQ(g.sizes(), (at::IntArrayRef{1, R, R}));
+      double worst = 0;
+      for (int64_t i = 0; i < R; ++i)
+        for (int64_t j = 0; j < R; ++j) {
+          const double x = -1 + 2.0 * i / R, y = -1 + 2.0 * j / R;
+          // The map's first and last 3 pixels see the replicated border.
+          if (std::abs(x) > 1 - 8.0 / (w - 1) || std::abs(y) > 1 - 8.0 / (w - 1)) continue;
+          worst = std::max(worst, std::abs(g[0][i][j].item<double>() - gain * 2 * a * (x + y)));
+        }
+      EXPECT_LT(worst, 1e-12) << "R " << R << " W " << w;
+    }
+  }
+  // The image's top rows are the grid's top j (y up); its left columns the low i.
+  NormalCarving carve(NormalCarvingOptions().resolution(16).erosion_radius(0).blur_radius(0).map_resolution(0));
   at::manual_seed(5);
-  const at::Tensor n = at::randn({2, 3, 32, 32}).tanh();
-  at::Tensor mask = at::ones({2, 1, 32, 32});
-  mask[1].narrow(1, 0, 16).fill_(0.0);  // item 1: top half off the face
+  const at::Tensor n = at::randn({1, 3, 32, 32}).tanh();
+  at::Tensor mask = at::ones({1, 1, 32, 32});
+  mask.narrow(2, 0, 16).fill_(0.0);  // top half of the image off the face
   const at::Tensor g = carve->grid_displacement(n, mask);
-  ASSERT_EQ(g.sizes(), (at::IntArrayRef{2, 16, 16}));
-  const at::Tensor d = at::adaptive_avg_pool2d(carve->raw_displacement(n) * carve->mask_weight(mask), {16, 16});
-  for (int b = 0; b < 2; ++b)
-    for (int i = 0; i < 16; ++i)
-      for (int j = 0; j < 16; ++j)
-        ASSERT_FLOAT_EQ(g[b][i][j].item<float>(), d[b][0][15 - j][i].item<float>()) << b << " " << i << " " << j;
-  // Exact 2x2 block means.
-  EXPECT_NEAR(d[0][0][3][5].item<double>(),
-              (carve->raw_displacement(n)[0][0].narrow(0, 6, 2).narrow(1, 10, 2)).mean().item<double>(), 1e-5);
-  // The image's top rows (off the face) are the grid's top j (y up).
-  EXPECT_EQ(g[1].narrow(1, 8, 8).abs().max().item<double>(), 0.0);
-  EXPECT_GT(g[1].narrow(1, 0, 4).abs().max().item<double>(), 0.0);
+  EXPECT_EQ(g[0].narrow(1, 9, 7).abs().max().item<double>(), 0.0);
+  EXPECT_GT(g[0].narrow(1, 0, 7).abs().max().item<double>(), 0.0);
 }
 
-TEST(NormalCarving, FrontAndBackHalves) {
-  const int64_t R = 16;
-  const double alpha = 0.01;
-  NormalCarving carve(NormalCarvingOptions().resolution(R).erosion_radius(0).blur_radius(0).scale(0.5));
-  const at::Tensor ramp = field(32, [&](double, double c) { return alpha * c; }, [](double, double) { return 0.0; })
-                              .to(at::kFloat);
-  const at::Tensor flat = field(32, [](double, double) { return 0.0; }, [](double, double) { return 0.0; }).to(at::kFloat);
-  const at::Tensor sdf = at::randn({R, R, R});
-  const at::Tensor mask = at::ones({1, 1, 32, 32});
-  // Front only: z_k = -1 + 2k/R >= 0 <=> k >= 8 lowered by scale * 84 alpha in the interior.
-  const at::Tensor front = carve->forward(sdf, ramp, flat, mask);
-  ASSERT_EQ(front.sizes(), sdf.sizes());
-  const at::Tensor delta = front - sdf;
-  EXPECT_EQ(delta.narrow(2, 0, 8).abs().max().item<double>(), 0.0);
-  const at::Tensor inner = delta.narrow(0, 2, R - 4).narrow(1, 2, R - 4).narrow(2, 8, 8);
-  EXPECT_NEAR(inner.max().item<double>(), -0.5 * 84 * alpha, 1e-5);
-  EXPECT_NEAR(inner.min().item<double>(), -0.5 * 84 * alpha, 1e-5);
-  // Constant along z within the half (the whole half volume, as released).
-  EXPECT_TRUE(delta.narrow(2, 8, 8).allclose(delta.narrow(2, 8, 1).expand({R, R, 8})));
-  // Back only: z < 0 raised by the same amount.
-  const at::Tensor back = carve->forward(sdf, flat, ramp, mask) - sdf;
-  EXPECT_EQ(back.narrow(2, 8, 8).abs().max().item<double>(), 0.0);
-  EXPECT_NEAR(back.narrow(0, 2, R - 4).narrow(1, 2, R - 4).narrow(2, 0, 8).mean().item<double>(), 0.5 * 84 * alpha, 1e-5);
-  // Batched volumes, and planes leave the SDF as it is.
-  const at::Tensor sdf2 = at::randn({2, R, R, R});
-  EXPECT_TRUE(carve->forward(sdf2, flat.expand({2, 3, 32, 32}), flat.expand({2, 3, 32, 32}), mask.expand({2, 1, 32, 32}))
-                  .equal(sdf2));
+// A sphere of radius rho carved with its own exact front and back normals:
+// both halves move outward by 2 gain / rho (the same divergence front and
+// back), so the sphere keeps its centre and stays within 0.1 voxel.
+TEST(NormalCarving, SphereKeepsItsPlace) {
+  const int64_t R = 128, W = 256;
+  const double rho = 0.6, voxel = 2.0 / R;
+  NormalCarving carve(NormalCarvingOptions().resolution(R));  // the released gain and radii
+  auto normals = [&](double sign) {
+    return cube_field(W, [&](double x, double y) {
+      const double q = rho * rho - x * x - y * y;
+      if (q <= 0) return std::array<double, 3>{0, 0, 0};
+      return std::array<double, 3>{x / rho, y / rho, sign * std::sqrt(q) / rho};
+    });
+  };
+  at::Tensor mask = (normals(1).narrow(1, 2, 1) > 0).to(at::kDouble);
+  at::Tensor sdf = at::zeros({R, R, R}, at::kDouble);
+  {
+    auto s = sdf.accessor<double, 3>();
+    for (int64_t i = 0; i < R; ++i)
+      for (int64_t j = 0; j < R; ++j)
+        for (int64_t k = 0; k < R; ++k) {
+          const double x = -1 + voxel * i, y = -1 + voxel * j, z = -1 + voxel * k;
+          s[i][j][k] = std::sqrt(x * x + y * y + z * z) - rho;
+        }
+  }
+  const at::Tensor carved = carve->forward(sdf, normals(1), normals(-1), mask);
+  // On the face (weight 1), the shift is 2 gain / rho on both halves.
+  const double expected = 2 * kReleasedGain / rho;
+  EXPECT_LT(expected, 0.1 * voxel);
+  const at::Tensor delta = sdf - carved;  // the outward shift of each half
+  const int64_t c = R / 2;
+  EXPECT_NEAR(delta[c][c][c + 10].item<double>(), expected, 1e-3 * expected);
+  EXPECT_NEAR(delta[c][c][c - 10].item<double>(), expected, 1e-3 * expected);
+  // Front and back shifts are equal column by column: the centre does not move.
+  EXPECT_LT((delta.select(2, R - 1) - delta.select(2, 0)).abs().max().item<double>(), 1e-12);
+  // Everywhere (mask border band included) the surface stays within 0.1 voxel.
+  EXPECT_LT(delta.abs().max().item<double>(), 0.1 * voxel);
+}
+
+// The same field at 256 and 512 px carves the same SDF: gain and radii are in
+// cube units, and both maps are worked on at 512 px. Tolerances (of the
+// largest shift; measured 1.1% and 3.2%): 2% without a mask, where only the
+// 256 px map's coarser sampling of the field differs; 5% with the face's
+// border band, where the 256 px mask puts the edge up to a pixel apart.
+TEST(NormalCarving, CarvingDoesNotDependOnTheMapResolution) {
+  const int64_t R = 64;
+  auto bumps = [](double x, double y) {  // normals of a height field with bumps on a dome
+    const double hx = -0.6 * x + 0.05 * 20 * std::cos(20 * x) * std::sin(20 * y);
+    const double hy = -0.6 * y + 0.05 * 20 * std::sin(20 * x) * std::cos(20 * y);
+    const double norm = std::sqrt(hx * hx + hy * hy + 1);
+    return std::array<double, 3>{-hx / norm, -hy / norm, 1 / norm};
+  };
+  auto disc = [](double x, double y) { return std::array<double, 3>{0, 0, x * x + y * y < 0.5 ? 1.0 : 0.0}; };
+  for (bool border : {false, true}) {
+    std::vector<at::Tensor> shifts;
+    for (int64_t w : {256, 512}) {
+      NormalCarving carve(NormalCarvingOptions().resolution(R));
+      const at::Tensor mask = border ? cube_field(w, disc).narrow(1, 2, 1) : at::ones({1, 1, w, w}, at::kDouble);
+      shifts.push_back(carve->grid_displacement(cube_field(w, bumps), mask));
+    }
+    // Nodes |x|, |y| <= 0.9 (away from the maps' replicated edges).
+    const at::Tensor a = shifts[0].narrow(1, 3, R - 5).narrow(2, 3, R - 5);
+    const at::Tensor b = shifts[1].narrow(1, 3, R - 5).narrow(2, 3, R - 5);
+    const double scale = b.abs().max().item<double>();
+    EXPECT_GT(scale, 0.0);
+    std::printf("%s: largest shift %.3g, largest difference 256 vs 512 px %.3g (%.2f%%)\n",
+                border ? "face mask" : "no mask", scale, (a - b).abs().max().item<double>(),
+                100 * (a - b).abs().max().item<double>() / scale);
+    EXPECT_LT((a - b).abs().max().item<double>(), (border ? 0.05 : 0.02) * scale) << border;
+  }
+}
+
+// A box-filtered bumpy height field carved with the normals of the bumpy one
+// moves toward the bumps: its normals' mean angle to the bumpy surface's falls.
+// Gain h^2 (h = 2/R, the voxel) is what a 5^3 box filter takes away to second
+// order (box5(h) = h + h^2 lap h), so it restores the bumps; the released
+// gain is 2.7x that (measured below, not asserted: it over-sharpens).
+TEST(NormalCarving, CarvingABoxFilteredSurfaceMovesItTowardTheBumps) {
+  const int64_t R = 128, W = 256;
+  const double voxel = 2.0 / R, amp = 0.01, omega = 25;
+  auto height = [&](double x, double y) { return 0.3 + amp * std::sin(omega * x) * std::sin(omega * y); };
+  auto normals = cube_field(W, [&](double x, double y) {
+    const double hx = amp * omega * std::cos(omega * x) * std::sin(omega * y);
+    const double hy = amp * omega * std::sin(omega * x) * std::cos(omega * y);
+    const double norm = std::sqrt(hx * hx + hy * hy + 1);
+    return std::array<double, 3>{-hx / norm, -hy / norm, 1 / norm};
+  });
+  // The front surface z = h(x, y) as an SDF (small slopes: z - h), box-filtered.
+  at::Tensor sdf = at::zeros({R, R, R}, at::kDouble);
+  {
+    auto s = sdf.accessor<double, 3>();
+    for (int64_t i = 0; i < R; ++i)
+      for (int64_t j = 0; j < R; ++j)
+        for (int64_t k = 0; k < R; ++k) s[i][j][k] = (-1 + voxel * k) - height(-1 + voxel * i, -1 + voxel * j);
+  }
+  const at::Tensor smooth = box_filter3d(sdf, 5);
+  // Mean angle between the surface normals of a grid's zero level (as a
+  // height field, from each column's crossing) and the bumpy surface's.
+  auto mean_angle = [&](const at::Tensor& g) {
+    auto a = g.accessor<double, 3>();
+    std::vector<double> z(R * R);
+    for (int64_t i = 0; i < R; ++i)
+      for (int64_t j = 0; j < R; ++j)
+        for (int64_t k = 0; k + 1 < R; ++k)
+          if (a[i][j][k] <= 0 && a[i][j][k + 1] > 0) {
+            z[i * R + j] = -1 + voxel * (k + a[i][j][k] / (a[i][j][k] - a[i][j][k + 1]));
+            break;
+          }
+    double sum = 0;
+    int n = 0;
+    for (int64_t i = 16; i < R - 16; ++i)
+      for (int64_t j = 16; j < R - 16; ++j) {
+        const double x = -1 + voxel * i, y = -1 + voxel * j;
+        const double gx = (z[(i + 1) * R + j] - z[(i - 1) * R + j]) / (2 * voxel);
+        const double gy = (z[i * R + j + 1] - z[i * R + j - 1]) / (2 * voxel);
+        const double tx = (height(x + 1e-6, y) - height(x - 1e-6, y)) / 2e-6;
+        const double ty = (height(x, y + 1e-6) - height(x, y - 1e-6)) / 2e-6;
+        const double dot = (gx * tx + gy * ty + 1) / std::sqrt((gx * gx + gy * gy + 1) * (tx * tx + ty * ty + 1));
+        sum += std::acos(std::min(1.0, dot));
+        ++n;
+      }
+    return sum / n;
+  };
+  const at::Tensor flat = at::zeros_like(normals);
+  const at::Tensor mask = at::ones({1, 1, W, W}, at::kDouble);
+  NormalCarving restore(NormalCarvingOptions().resolution(R).gain(voxel * voxel));
+  const double before = mean_angle(smooth), exact = mean_angle(sdf);
+  const double after = mean_angle(restore->forward(smooth, normals, flat, mask));
+  NormalCarving released(NormalCarvingOptions().resolution(R));
+  const double over = mean_angle(released->forward(smooth, normals, flat, mask));
+  std::printf("mean angle to the bumpy surface: unfiltered %.4f, box5 %.4f, carved with gain h^2 %.4f, "
+              "with the released gain %.4f rad\n", exact, before, after, over);
+  EXPECT_LT(after, 0.5 * before);
 }
 
 TEST(NormalCarving, GradientsReachTheNormals) {

@@ -223,14 +223,21 @@ TEST(HierarchicalSdf, ComposeAndFineTargets) {
   rm::HierarchicalSdfOptions paper;
   EXPECT_TRUE(at::allclose(rm::compose(d, d - box, paper), d, 1e-6, 1e-6));
   EXPECT_TRUE(at::equal(rm::fine_target(d, box, at::Tensor(), paper), d - box));
-  // Released: box5(base) + 0.001 * fine; target gt - base prediction, detached.
+  // Released, read consistently: f_fine learns (gt - base) / 0.001 and the
+  // composition is base + 0.001 * fine. A fine net that outputs exactly its
+  // training target, over any base (here a noisy one), gives back gt.
   rm::HierarchicalSdfOptions released = rm::HierarchicalSdfOptions().fine_target(rm::FineTarget::kReleasedResidual);
+  const at::Tensor noisy_base = d + at::randn({8, 8, 8}) * 0.01;
+  const at::Tensor exact_fine = rm::fine_target(d, at::Tensor(), noisy_base, released);
+  EXPECT_TRUE(at::allclose(rm::compose(noisy_base, exact_fine, released), d, 1e-5, 1e-6));
+  // Its targets are the residual in units of the factor: O(1), not O(0.001).
+  EXPECT_TRUE(at::allclose(exact_fine, (d - noisy_base) * 1000, 1e-4, 1e-4));
   const at::Tensor fine = at::randn({8, 8, 8});
-  EXPECT_TRUE(at::allclose(rm::compose(d, fine, released), box + 0.001 * fine, 1e-6, 1e-7));
+  EXPECT_TRUE(at::allclose(rm::compose(d, fine, released), d + 0.001 * fine, 1e-6, 1e-7));
   at::Tensor base_pred = (at::randn({2, 5}) * 0.1).requires_grad_();
   const at::Tensor gt = at::randn({2, 5});
   const at::Tensor t = rm::fine_target(gt, at::Tensor(), base_pred, released);
-  EXPECT_TRUE(at::allclose(t, gt - base_pred.detach()));
+  EXPECT_TRUE(at::allclose(t, (gt - base_pred.detach()) / 0.001));
   EXPECT_FALSE(t.requires_grad());
   EXPECT_EQ(rm::parse_fine_target("released_residual"), rm::FineTarget::kReleasedResidual);
   expect_mentions(error_of([] { rm::parse_fine_target("x", "train.fine.target"); }),
@@ -245,6 +252,37 @@ TEST(HierarchicalSdf, StackedMseAveragesStacks) {
   for (const auto& p : preds) expect += at::mse_loss(p, target).item<double>() / 3;
   EXPECT_NEAR(rm::sdf_loss(preds, target).item<double>(), expect, 1e-6);
   expect_mentions(error_of([&] { rm::sdf_loss({at::randn({2, 6})}, target); }), {"prediction 0", "[2, 6]", "[2, 7]"});
+}
+
+// Within the truncation the loss is the MSE (or L1); beyond it a prediction
+// only has to be at least the truncation away on the target's side.
+TEST(HierarchicalSdf, TruncatedAndL1Losses) {
+  const double t = 0.04;
+  const at::Tensor target = at::tensor({0.01, -0.03, 0.5, -0.2, 0.04, 0.3}).view({1, 6});
+  const at::Tensor pred = at::tensor({0.02, -0.01, 0.06, 0.01, 0.01, -0.1}).view({1, 6});
+  // Residuals: 0.01, 0.02, 0 (0.06 >= 0.04), 0.04 + 0.01 (wrong side),
+  // 0.04 - 0.01 (at the truncation: far), 0.04 + 0.1.
+  const double r[6] = {0.01, 0.02, 0, 0.05, 0.03, 0.14};
+  double mse = 0, l1 = 0;
+  for (double v : r) mse += v * v / 6, l1 += v / 6;
+  const rm::SdfLossOptions truncated = rm::SdfLossOptions().truncation(t);
+  EXPECT_NEAR(rm::sdf_point_loss(pred, target, truncated).item<double>(), mse, 1e-9);
+  EXPECT_NEAR(rm::sdf_loss({pred, pred}, target, truncated).item<double>(), mse, 1e-9);
+  EXPECT_NEAR(rm::sdf_point_loss(pred, target, rm::SdfLossOptions(truncated).kind(rm::SdfLoss::kL1)).item<double>(), l1,
+              1e-9);
+  EXPECT_NEAR(rm::sdf_point_loss(pred, target).item<double>(), at::mse_loss(pred, target).item<double>(), 1e-12);
+  EXPECT_NEAR(rm::sdf_point_loss(pred, target, rm::SdfLossOptions().kind(rm::SdfLoss::kL1)).item<double>(),
+              (pred - target).abs().mean().item<double>(), 1e-12);
+  // Far points predicted beyond the truncation on the right side have no gradient.
+  const at::Tensor p = pred.clone().requires_grad_();
+  rm::sdf_point_loss(p, target, truncated).backward();
+  EXPECT_EQ(p.grad()[0][2].item<double>(), 0.0);
+  EXPECT_NE(p.grad()[0][3].item<double>(), 0.0);
+  expect_mentions(error_of([&] { rm::sdf_point_loss(pred, target, rm::SdfLossOptions().truncation(-1)); }),
+                  {"truncation", ">= 0"});
+  EXPECT_EQ(rm::parse_sdf_loss("l1"), rm::SdfLoss::kL1);
+  expect_mentions(error_of([] { rm::parse_sdf_loss("huber", "train.base.loss"); }),
+                  {"train.base.loss", "'huber'", "mse, l1"});
 }
 
 TEST(ReleasedKeys, TableCoversEveryKeyAndListsTheUnusedNorms) {

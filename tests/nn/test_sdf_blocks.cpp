@@ -3,6 +3,8 @@
 // query's conventions, and the initialisation.
 #include <gtest/gtest.h>
 
+#include <ATen/ops/linspace.h>
+
 #include <ATen/ops/arange.h>
 #include <ATen/ops/conv1d.h>
 #include <ATen/ops/eye.h>
@@ -204,6 +206,31 @@ TEST(PixelQuery, ProjectionSamplingAndDepthChannel) {
   EXPECT_TRUE(at::allclose(r.select(1, 1), at::tensor({0.0f, 4.0f, 2.0f}), 1e-5, 1e-5));
   EXPECT_TRUE(at::allclose(r.select(1, 2), at::tensor({0.64f, -0.32f, 0.0f}), 1e-6, 1e-6));
   EXPECT_DOUBLE_EQ(rn::PixelQueryOptions().depth_scale(), 1.28);
+}
+
+// Along a line across feature cells, bilinear sampling has a slope that jumps
+// at every cell edge (the steps f_base's surfaces showed); bicubic's is
+// continuous. Both return the map's values at the pixel centres.
+TEST(PixelQuery, BicubicFeaturesAreSmoothAcrossCells) {
+  at::manual_seed(3);
+  const int64_t w = 8;
+  const at::Tensor feat = at::randn({1, 1, w, w}, at::kDouble);
+  const int64_t n = 7001;
+  const at::Tensor u = at::linspace(-0.8, 0.8, n, at::kDouble);
+  const at::Tensor uv = at::stack({u, at::full({n}, 0.1, at::kDouble)}, 1).view({1, 1, n, 2});
+  auto largest_slope_jump = [&](rn::FeatureInterpolation mode) {
+    const at::Tensor f = rn::sample_features(feat, uv, mode).view({n});
+    const at::Tensor slope = (f.narrow(0, 1, n - 1) - f.narrow(0, 0, n - 1)) / (1.6 / (n - 1));
+    return (slope.narrow(0, 1, n - 2) - slope.narrow(0, 0, n - 2)).abs().max().item<double>();
+  };
+  const double bilinear = largest_slope_jump(rn::FeatureInterpolation::kBilinear);
+  const double bicubic = largest_slope_jump(rn::FeatureInterpolation::kBicubic);
+  EXPECT_GT(bilinear, 0.3);           // a kink: the slope jumps by O(feature differences / cell)
+  EXPECT_LT(bicubic, 0.02 * bilinear); // C1: only the sampling step's change of slope
+  // At pixel centres both give the map's value (u = -1 + 2c/(W-1), v = -1 + 2r/(W-1)).
+  const at::Tensor centre = at::tensor({-1 + 2.0 * 3 / 7, -1 + 2.0 * 5 / 7}, at::kDouble).view({1, 1, 1, 2});
+  for (auto mode : {rn::FeatureInterpolation::kBilinear, rn::FeatureInterpolation::kBicubic})
+    EXPECT_NEAR(rn::sample_features(feat, centre, mode).item<double>(), feat[0][0][5][3].item<double>(), 1e-12);
 }
 
 TEST(PixelQuery, OutsideTheImagePredictsExactlyZero) {
