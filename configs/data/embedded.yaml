@@ -15,6 +15,8 @@ data:
   points_per_item: 5000
   # data loader worker threads; 0 = load on the training thread
   num_workers: 2
+  # keep decoded training samples in memory up to this many MiB; 0 = off
+  cache_mb: 0
   # skip (and log) unreadable or invalid samples instead of failing
   skip_bad_samples: false
   # training-time augmentation (never applied to validation)

@@ -7,7 +7,9 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <random>
 
+#include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -27,17 +29,6 @@ namespace fs = std::filesystem;
 
 namespace rafare {
 
-struct PairDataset::Index {
-  PairDatasetOptions options;
-  std::vector<std::string> ids;   // good samples, in split-file order
-  std::vector<std::string> dirs;  // their folders
-  std::vector<SkippedSample> skipped;
-  // uniform_fraction > 0: each sample's distance function (from mesh.obj),
-  // built on its first use and kept, shared by the loader's workers.
-  mutable std::mutex sdf_mutex;
-  mutable std::vector<std::shared_ptr<const geometry::SignedDistance>> sdf;
-};
-
 namespace {
 
 // A sample's files, decoded and checked, before augmentation.
@@ -46,9 +37,61 @@ struct RawSample {
   cv::Mat parsing;       // CV_8UC1, labels 0..18
   cv::Mat normal_front;  // CV_8UC3, BGR
   cv::Mat normal_back;
-  std::vector<float> rows;  // [n, 5] row-major: x, y, z, d, d_box5
+  std::shared_ptr<const std::vector<float>> rows;  // [n, 5] row-major: x, y, z, d, d_box5
   int64_t n = 0;
+  size_t bytes() const {
+    return image.total() * image.elemSize() + parsing.total() * parsing.elemSize() +
+           2 * normal_front.total() * normal_front.elemSize() + rows->size() * sizeof(float);
+  }
 };
+
+// A sample's ground-truth mesh as a point source: exact signed distance and
+// area-weighted surface points.
+struct MeshSampler {
+  explicit MeshSampler(geometry::TriangleMesh m) : mesh(std::move(m)), sdf(mesh) {
+    double total = 0;
+    cdf.reserve(mesh.faces.size());
+    for (const auto& f : mesh.faces) {
+      const Eigen::Vector3d a = mesh.vertices[f[0]], b = mesh.vertices[f[1]], c = mesh.vertices[f[2]];
+      total += 0.5 * (b - a).cross(c - a).norm();
+      cdf.push_back(total);
+    }
+  }
+  // A uniformly distributed point of the surface.
+  Eigen::Vector3d surface_point(std::mt19937_64& rng) const {
+    std::uniform_real_distribution<double> u01(0.0, 1.0);
+    const double t = u01(rng) * cdf.back();
+    const size_t f = std::min<size_t>(size_t(std::lower_bound(cdf.begin(), cdf.end(), t) - cdf.begin()), cdf.size() - 1);
+    double r1 = u01(rng), r2 = u01(rng);
+    if (r1 + r2 > 1) r1 = 1 - r1, r2 = 1 - r2;
+    const auto& tri = mesh.faces[f];
+    const Eigen::Vector3d a = mesh.vertices[tri[0]];
+    return a + r1 * (mesh.vertices[tri[1]] - a) + r2 * (mesh.vertices[tri[2]] - a);
+  }
+  geometry::TriangleMesh mesh;
+  geometry::SignedDistance sdf;
+  std::vector<double> cdf;  // running triangle areas
+};
+
+}  // namespace
+
+struct PairDataset::Index {
+  PairDatasetOptions options;
+  std::vector<std::string> ids;   // good samples, in split-file order
+  std::vector<std::string> dirs;  // their folders
+  std::vector<SkippedSample> skipped;
+  // uniform_fraction or surface_fraction > 0: each sample's mesh and distance
+  // function (from mesh.obj), built on its first use and kept, shared by the
+  // loader's workers.
+  mutable std::mutex sdf_mutex;
+  mutable std::vector<std::shared_ptr<const MeshSampler>> sdf;
+  // cache_mb > 0: decoded samples (RawSample, after the resize), kept until the budget is spent.
+  mutable std::mutex cache_mutex;
+  mutable std::vector<std::shared_ptr<const RawSample>> cache;
+  mutable size_t cache_bytes = 0;
+};
+
+namespace {
 
 std::string join(const std::string& a, const std::string& b) { return (fs::path(a) / b).string(); }
 
@@ -120,11 +163,12 @@ RawSample load_raw(const std::string& dir, const std::string& id, int64_t res) {
   const std::string npy = join(dir, "sdf_samples.npy");
   if (!fs::is_regular_file(npy)) throw Error(npy + ": missing file");
   std::vector<int64_t> shape;
-  s.rows = read_npy_as<float>(npy, &shape, {-1, 5});
+  auto rows = std::make_shared<std::vector<float>>(read_npy_as<float>(npy, &shape, {-1, 5}));
+  s.rows = rows;
   s.n = shape[0];
   if (s.n == 0) throw Error(npy + ": NPY shape is [0, 5], expected [N, 5] with N >= 1");
-  for (size_t i = 0; i < s.rows.size(); ++i)
-    if (!std::isfinite(s.rows[i]))
+  for (size_t i = 0; i < rows->size(); ++i)
+    if (!std::isfinite((*rows)[i]))
       throw Error(npy + ": row " + std::to_string(i / 5) + " column " + std::to_string(i % 5) +
                   " is not finite");
 
@@ -145,6 +189,13 @@ void validate(const PairDatasetOptions& o) {
   if (!(o.uniform_fraction() >= 0 && o.uniform_fraction() < 1))
     throw Error("PairDatasetOptions::uniform_fraction is " + std::to_string(o.uniform_fraction()) +
                 ", expected a fraction in [0, 1)");
+  if (!(o.surface_fraction() >= 0 && o.surface_fraction() <= 1 && o.surface_fraction() + o.uniform_fraction() <= 1 + 1e-9))
+    throw Error("PairDatasetOptions::surface_fraction is " + std::to_string(o.surface_fraction()) +
+                ", expected a fraction in [0, 1] with surface_fraction + uniform_fraction (" +
+                std::to_string(o.uniform_fraction()) + ") <= 1");
+  if (!(o.surface_sigma() >= 0))
+    throw Error("PairDatasetOptions::surface_sigma is " + std::to_string(o.surface_sigma()) +
+                ", expected >= 0 (cube units)");
   if (!(o.uniform_clamp() >= 0))
     throw Error("PairDatasetOptions::uniform_clamp is " + std::to_string(o.uniform_clamp()) +
                 ", expected >= 0 (0: no clamp)");
@@ -261,8 +312,9 @@ torch::Tensor matrix4(const std::array<double, 16>& m) {
   return t;
 }
 
-// BGR 8-bit normal map -> float [3, H, W] (n_x, n_y, n_z); background (0, 0, 0) -> 0.
-torch::Tensor decode_normals(const cv::Mat& bgr, bool flip) {
+}  // namespace
+
+torch::Tensor decode_normal_map(const cv::Mat& bgr, bool flip) {
   const int h = bgr.rows, w = bgr.cols;
   auto t = torch::empty({3, h, w}, torch::kFloat32);
   float* nx = t.data_ptr<float>();
@@ -286,12 +338,31 @@ torch::Tensor decode_normals(const cv::Mat& bgr, bool flip) {
   return t;
 }
 
-}  // namespace
-
 PairSample PairDataset::load(size_t index, int64_t epoch) const {
   const PairDatasetOptions& o = index_->options;
   const std::string& id = this->id(index);
-  RawSample raw = load_raw(index_->dirs[index], id, o.resolution());
+  RawSample raw;
+  {
+    std::shared_ptr<const RawSample> cached;
+    if (o.cache_mb() > 0) {
+      std::lock_guard<std::mutex> lock(index_->cache_mutex);
+      if (index_->cache.size() != index_->dirs.size()) index_->cache.resize(index_->dirs.size());
+      cached = index_->cache[index];
+    }
+    if (cached) {
+      raw = *cached;  // shares the pixels (the warps below make new ones) and the rows
+    } else {
+      raw = load_raw(index_->dirs[index], id, o.resolution());
+      if (o.cache_mb() > 0) {
+        std::lock_guard<std::mutex> lock(index_->cache_mutex);
+        const size_t bytes = raw.bytes();
+        if (!index_->cache[index] && index_->cache_bytes + bytes <= size_t(o.cache_mb()) << 20) {
+          index_->cache[index] = std::make_shared<const RawSample>(raw);
+          index_->cache_bytes += bytes;
+        }
+      }
+    }
+  }
 
   // Two streams so the point draws do not depend on the augmentation options.
   const uint64_t seed = o.seed(), item = index, ep = static_cast<uint64_t>(epoch);
@@ -300,6 +371,23 @@ PairSample PairDataset::load(size_t index, int64_t epoch) const {
   const Similarity sim = draw_similarity(o.augment(), aug_rng);
 
   const int h = raw.image.rows, w = raw.image.cols;
+  // The columns the reconstruction keeps, in the sample's own frame (before the warp).
+  cv::Mat keep;
+  if (o.face_columns()) {
+    keep = cv::Mat(h, w, CV_8UC1);
+    for (int r = 0; r < h; ++r)
+      for (int c = 0; c < w; ++c) keep.at<uint8_t>(r, c) = is_face_label(raw.parsing.at<uint8_t>(r, c)) ? 1 : 0;
+    const int rad = static_cast<int>(std::lround(static_cast<double>(o.face_dilation()) * w / 512.0));
+    if (rad > 0) cv::dilate(keep, keep, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * rad + 1, 2 * rad + 1)));
+    if (cv::countNonZero(keep) == 0) keep.release();
+  }
+  auto kept = [&](double x, double y) {
+    if (keep.empty()) return true;
+    const int c = std::clamp(static_cast<int>(std::lround((x + 1) / 2 * (w - 1))), 0, w - 1);
+    const int r = std::clamp(static_cast<int>(std::lround((1 - y) / 2 * (h - 1))), 0, h - 1);
+    return keep.at<uint8_t>(r, c) != 0;
+  };
+  constexpr int kTries = 64;
   if (!sim.is_identity()) {
     const std::array<double, 6> a = sim.pixel_matrix(w, h);
     const cv::Mat m = (cv::Mat_<double>(2, 3) << a[0], a[1], a[2], a[3], a[4], a[5]);
@@ -345,8 +433,8 @@ PairSample PairDataset::load(size_t index, int64_t epoch) const {
       in[3 * hw + k] = on * static_cast<float>(kLabelGroup[label]) * 20.0f / 255.0f;
     }
   }
-  s.normal_front = decode_normals(raw.normal_front, sim.flip);
-  s.normal_back = decode_normals(raw.normal_back, sim.flip);
+  s.normal_front = decode_normal_map(raw.normal_front, sim.flip);
+  s.normal_back = decode_normal_map(raw.normal_back, sim.flip);
 
   const int64_t n = o.points_per_item();
   s.points = torch::empty({n, 3}, torch::kFloat32);
@@ -356,16 +444,19 @@ PairSample PairDataset::load(size_t index, int64_t epoch) const {
   float* d = s.sdf.data_ptr<float>();
   float* db = s.sdf_box.data_ptr<float>();
   const int64_t n_uniform = std::llround(static_cast<double>(n) * o.uniform_fraction());
-  const int64_t n_band = n - n_uniform;
+  const int64_t n_surface = std::min<int64_t>(n - n_uniform, std::llround(static_cast<double>(n) * o.surface_fraction()));
+  const int64_t n_band = n - n_uniform - n_surface;
   for (int64_t i = 0; i < n_band; ++i) {
-    const float* row = &raw.rows[5 * uniform_index(point_rng, static_cast<uint64_t>(raw.n))];
+    const float* row = &(*raw.rows)[5 * uniform_index(point_rng, static_cast<uint64_t>(raw.n))];
+    for (int t = 1; t < kTries && !kept(row[0], row[1]); ++t)
+      row = &(*raw.rows)[5 * uniform_index(point_rng, static_cast<uint64_t>(raw.n))];
     const std::array<double, 3> p = sim.apply(row[0], row[1], row[2]);
     for (int j = 0; j < 3; ++j) pt[3 * i + j] = static_cast<float>(p[j]);
     d[i] = static_cast<float>(sim.scale * row[3]);
     db[i] = static_cast<float>(sim.scale * row[4]);
   }
-  if (n_uniform > 0) {
-    std::shared_ptr<const geometry::SignedDistance> cached;
+  if (n_uniform + n_surface > 0) {
+    std::shared_ptr<const MeshSampler> cached;
     {
       std::lock_guard<std::mutex> lock(index_->sdf_mutex);
       if (index_->sdf.size() != index_->dirs.size()) index_->sdf.resize(index_->dirs.size());
@@ -375,19 +466,30 @@ PairSample PairDataset::load(size_t index, int64_t epoch) const {
       // Built outside the lock; two workers racing on one sample build it twice, harmlessly.
       const std::string mesh_path = join(index_->dirs[index], "mesh.obj");
       if (!std::filesystem::is_regular_file(mesh_path))
-        throw Error(mesh_path + ": missing; uniform_fraction > 0 takes the uniform points' distances from the mesh");
-      cached = std::make_shared<const geometry::SignedDistance>(geometry::read_mesh(mesh_path));
+        throw Error(mesh_path + ": missing; uniform_fraction and surface_fraction > 0 take their points' distances "
+                    "from the mesh");
+      cached = std::make_shared<const MeshSampler>(geometry::read_mesh(mesh_path));
       std::lock_guard<std::mutex> lock(index_->sdf_mutex);
       index_->sdf[index] = cached;
     }
-    const geometry::SignedDistance& sdf = *cached;
+    const MeshSampler& mesh = *cached;
     std::uniform_real_distribution<double> cube(-1.0, 1.0);
+    std::normal_distribution<double> offset(0.0, std::max(o.surface_sigma(), 1e-300));
     for (int64_t i = n_band; i < n; ++i) {
-      const Eigen::Vector3d q(cube(point_rng), cube(point_rng), cube(point_rng));
+      Eigen::Vector3d q;
+      for (int t = 0; t < kTries && (t == 0 || !kept(q.x(), q.y())); ++t) {
+        if (i < n_band + n_surface) {
+          q = mesh.surface_point(point_rng);
+          if (o.surface_sigma() > 0)
+            for (int j = 0; j < 3; ++j) q[j] += offset(point_rng);
+        } else {
+          q = Eigen::Vector3d(cube(point_rng), cube(point_rng), cube(point_rng));
+        }
+      }
       const std::array<double, 3> p = sim.apply(q.x(), q.y(), q.z());
       for (int j = 0; j < 3; ++j) pt[3 * i + j] = static_cast<float>(p[j]);
-      double v = sdf(q);
-      if (o.uniform_clamp() > 0) v = std::clamp(v, -o.uniform_clamp(), o.uniform_clamp());
+      const bool clamp = i >= n_band + n_surface && o.uniform_clamp() > 0;
+      const double v = clamp ? mesh.sdf.clamped(q, o.uniform_clamp()) : mesh.sdf(q);
       d[i] = db[i] = static_cast<float>(sim.scale * v);
     }
   }

@@ -21,6 +21,10 @@
 #include "rafare/core/labels.h"
 #include "rafare/data/augmentation.h"
 
+namespace cv {
+class Mat;
+}
+
 namespace rafare {
 
 struct PairDatasetOptions {
@@ -37,7 +41,9 @@ struct PairDatasetOptions {
   TORCH_ARG(int64_t, resolution) = 512;
   // Query points per item, drawn with replacement from sdf_samples.npy.
   TORCH_ARG(int64_t, points_per_item) = 5000;
-  // Fraction in [0, 1) of each item's points drawn uniformly in the cube
+  // Point sources, in this order in `points`: the band samples of
+  // sdf_samples.npy, then surface points, then uniform points (below).
+  // Fraction in [0, 1] of each item's points drawn uniformly in the cube
   // [-1, 1]^3 (before augmentation) instead of from sdf_samples.npy, with
   // their exact signed distance to the sample's mesh.obj (PIFu's N/4 uniform
   // points, DeepSDF's 6%): the band samples alone leave the far field
@@ -50,7 +56,30 @@ struct PairDatasetOptions {
   // (DeepSDF's truncation: still 1-Lipschitz, so coarse to fine stays exact,
   // and far targets no longer dominate the squared loss); 0: exact d.
   TORCH_ARG(double, uniform_clamp) = 0;
+  // Fraction in [0, 1) of each item's points drawn on mesh.obj's surface
+  // (area-weighted) and moved by N(0, surface_sigma^2) along each axis, with
+  // their exact signed distance to the mesh: PIFu's sampling (4N surface points
+  // + N/4 uniform: surface_fraction 16/17, uniform_fraction 1/17). Their d_box5
+  // is set to d. The mesh is read and its distance tree built on first use,
+  // as for uniform_fraction. surface_fraction + uniform_fraction < 1 unless the
+  // band takes no points (their sum may then be exactly 1).
+  TORCH_ARG(double, surface_fraction) = 0;
+  TORCH_ARG(double, surface_sigma) = 0.04;  // cube units
+  // true: every point (band, surface and uniform) lies in a column the
+  // reconstruction keeps: its pixel (before augmentation) is in the face mask
+  // dilated by face_dilation pixels at 512 px (scaled to the image), the
+  // released clean-up's 13 px. The other columns are set outside at
+  // reconstruction, so their points (the back of the head and the hair, about
+  // two thirds of the band) only take capacity from the face. Points are drawn
+  // again until they fall in (at most 64 tries each; a sample with no face
+  // pixel keeps its draws).
+  TORCH_ARG(bool, face_columns) = false;
+  TORCH_ARG(int64_t, face_dilation) = 13;
   TORCH_ARG(AugmentOptions, augment);
+  // > 0: decoded samples (the resized images and sdf_samples.npy, about 1.7 MB
+  // each at 256 px) are kept in memory, shared by all copies and workers, until
+  // this many MiB are used, so later epochs do not decode PNGs again. 0: off.
+  TORCH_ARG(int64_t, cache_mb) = 0;
   // true: validate every sample at construction (decode all files, in parallel)
   // and drop the bad ones, listed by skipped(); false: construction only checks
   // that files exist and a bad file throws when its item is loaded.
@@ -106,6 +135,11 @@ struct SkippedSample {
   std::string id;
   std::string reason;
 };
+
+// A normal map PNG as OpenCV decodes it (CV_8UC3, BGR) -> float32 [3, H, W]
+// (n_x, n_y, n_z) = v / 127.5 - 1 (R, G, B), background (all 0) the zero
+// vector, n_x negated when flip (PairSample::normal_front).
+torch::Tensor decode_normal_map(const cv::Mat& bgr, bool flip = false);
 
 class PairDataset : public torch::data::datasets::Dataset<PairDataset, PairSample> {
  public:

@@ -87,6 +87,12 @@ double SignedDistance::bounded(const Eigen::Vector3d& p, double max_distance, in
   return signed_from(p, hit);
 }
 
+double SignedDistance::clamped(const Eigen::Vector3d& p, double clamp) const {
+  const double d = bounded(p, clamp);
+  if (std::isfinite(d)) return std::clamp(d, -clamp, clamp);
+  return tree_.winding_number(p) >= 0.5 ? -clamp : clamp;
+}
+
 namespace {
 
 // 10 bits per axis of x in [-2, 2), interleaved: nearby points get nearby codes.

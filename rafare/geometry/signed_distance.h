@@ -63,6 +63,12 @@ class SignedDistance {
   // Exact signed distance if |d| < max_distance, else +infinity: a finite
   // bound prunes the search (narrow bands, box filters).
   double bounded(const Eigen::Vector3d& p, double max_distance) const;
+  // clamp(d, -clamp, clamp) (clamp > 0), fast far from the surface: within
+  // clamp the exact value; beyond it only the side, from the generalised
+  // winding number (inside if w >= 1/2), which is cheap where the search for
+  // the nearest triangle is not. For closed meshes (the side of a point more
+  // than `clamp` from an open patch's surface is the winding number's guess).
+  double clamped(const Eigen::Vector3d& p, double clamp) const;
   // The same, for runs of neighbouring queries: *hint (a triangle index, or -1)
   // seeds the search and is overwritten by this answer's triangle (left as is
   // when nothing lies within the bound). The value never depends on the hint.

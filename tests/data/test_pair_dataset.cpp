@@ -322,6 +322,53 @@ TEST_F(PairDatasetTest, PointDrawsAreSeededPerItemAndEpoch) {
   EXPECT_LT((big.points.norm(2, 1) - 0.5 - big.sdf).abs().max().item<float>(), 1e-5f);
 }
 
+// cache_mb: items are the same with and without the cache (any epoch,
+// augmented), the cache is shared by copies, and a cached sample no longer
+// needs its files; off (0), every load reads the files.
+TEST_F(PairDatasetTest, CacheKeepsDecodedSamplesWithinItsBudget) {
+  write_dataset(root_, make_ids(3));
+  auto o = opts().augment(AugmentOptions().enabled(true));
+  PairDataset plain(o), cached(o.cache_mb(64));
+  for (int64_t e : {0, 1, 2})
+    for (size_t i = 0; i < 3; ++i) {
+      const PairSample a = plain.load(i, e), b = cached.load(i, e);
+      EXPECT_TRUE(torch::equal(a.input, b.input) && torch::equal(a.points, b.points) && torch::equal(a.sdf, b.sdf) &&
+                  torch::equal(a.normal_back, b.normal_back) && torch::equal(a.parsing, b.parsing))
+          << "item " << i << " epoch " << e;
+    }
+  PairDataset copy = cached;
+  for (const char* f : {"image.png", "sdf_samples.npy"}) fs::remove(sample_file(make_ids(3)[1], f));
+  EXPECT_TRUE(torch::equal(copy.load(1, 4).points, cached.load(1, 4).points));  // from memory
+  EXPECT_NE(error_of([&] { plain.load(1, 0); }).find("image.png"), std::string::npos);
+  write_dataset(root_, make_ids(3));
+  PairDataset tiny(opts().cache_mb(0));
+  tiny.load(0, 0);
+  fs::remove(sample_file(make_ids(3)[0], "image.png"));
+  EXPECT_NE(error_of([&] { tiny.load(0, 1); }).find("image.png"), std::string::npos);
+}
+
+// face_columns: every point projects into the face mask dilated by 13 px at
+// 512 (2 px at this 64 px size); here the face is the image's x > 0.2 part.
+TEST_F(PairDatasetTest, FaceColumnsKeepPointsWhereTheReconstructionLooks) {
+  write_dataset(root_, make_ids(2));
+  for (const std::string& id : make_ids(2)) {
+    cv::Mat parsing(kRes, kRes, CV_8UC1, cv::Scalar::all(13));  // hair
+    for (int r = 0; r < kRes; ++r)
+      for (int c = 0; c < kRes; ++c)
+        if (px_to_x(c) > 0.2) parsing.at<uint8_t>(r, c) = 1;  // skin
+    cv::imwrite(sample_file(id, "parsing.png"), parsing);
+  }
+  const double margin = 2 * 2.0 / (kRes - 1) + 1.0 / (kRes - 1);  // the dilation plus pixel rounding
+  auto o = opts(400);
+  const PairSample all = PairDataset(o).get(0);
+  EXPECT_LT(all.points.select(1, 0).min().item<float>(), 0.0f);  // without: points everywhere on the sphere
+  o.face_columns(true);
+  const PairSample face = PairDataset(o).get(0);
+  EXPECT_GE(face.points.select(1, 0).min().item<float>(), 0.2 - margin);
+  // Still the file's rows, with their distances.
+  EXPECT_LT((face.points.norm(2, 1) - 0.5 - face.sdf).abs().max().item<float>(), 1e-5f);
+}
+
 TEST_F(PairDatasetTest, FlipNegatesXSwapsLabelsAndNormals) {
   write_dataset(root_, make_ids(2));
   PairDataset plain(opts());
@@ -420,9 +467,32 @@ TEST_F(PairDatasetTest, UniformPointsCarryTheMeshSdf) {
   EXPECT_TRUE(torch::allclose(scaled.points, 0.8f * mixed.points, 0, 1e-6));
   EXPECT_TRUE(torch::allclose(scaled.sdf, 0.8f * mixed.sdf, 0, 1e-6));
 
+  // PIFu's sampling: surface points moved by N(0, sigma^2) per axis, then
+  // uniform ones; on a sphere the offsets' radial part is d ~ N(0, sigma^2).
+  auto os = opts(400);
+  os.surface_fraction(0.75).uniform_fraction(0.25).surface_sigma(0.02);
+  PairSample pifu = PairDataset(os).get(0);
+  const auto sp = pifu.points.slice(0, 0, 300), sd = pifu.sdf.slice(0, 0, 300);
+  EXPECT_TRUE(pifu.sdf_box.equal(pifu.sdf));
+  double sum = 0, sum2 = 0;
+  for (int64_t i = 0; i < 300; ++i) {
+    const Eigen::Vector3d q(sp[i][0].item<float>(), sp[i][1].item<float>(), sp[i][2].item<float>());
+    EXPECT_NEAR(sd[i].item<float>(), exact(q), 1e-5);
+    sum += sd[i].item<float>(), sum2 += sd[i].item<float>() * sd[i].item<float>();
+  }
+  const double mean = sum / 300, sdev = std::sqrt(sum2 / 300 - mean * mean);
+  EXPECT_NEAR(mean, 0.0, 0.004);  // 3 standard errors of the mean
+  EXPECT_NEAR(sdev, 0.02, 0.003);
+  EXPECT_GT(pifu.sdf.slice(0, 300).abs().min().item<float>(), 0.0f);
+  int far = 0;
+  for (int64_t i = 300; i < 400; ++i) far += std::abs(pifu.sdf[i].item<float>()) > 0.1f;
+  EXPECT_GT(far, 50);  // the last quarter is uniform in the cube
+
   auto bad = opts(400);
   bad.uniform_fraction(1.0);
   EXPECT_NE(error_of([&] { PairDataset check(bad); }).find("uniform_fraction is 1"), std::string::npos);
+  bad.uniform_fraction(0.5).surface_fraction(0.6);
+  EXPECT_NE(error_of([&] { PairDataset check(bad); }).find("surface_fraction is 0.6"), std::string::npos);
   fs::remove(sample_file(make_ids(2)[1], "mesh.obj"));
   EXPECT_NE(error_of([&] { PairDataset(o).get(1); }).find("mesh.obj: missing"), std::string::npos);
 }

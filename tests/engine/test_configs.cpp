@@ -62,7 +62,8 @@ TEST(Configs, BaseIsThePapersSettings) {
 TEST(Configs, AblationsHoldOnlyTheirDifference) {
   const Config base = load("base.yaml");
   EXPECT_EQ(differing_keys(load("ablations/pifu_occupancy.yaml"), base),
-            (std::set<std::string>{"model.type", "train.fine.enabled", "train.normals.enabled"}));
+            (std::set<std::string>{"model.type", "train.base.surface_fraction", "train.base.uniform_clamp",
+                                   "train.base.uniform_fraction", "train.fine.enabled", "train.normals.enabled"}));
   EXPECT_EQ(differing_keys(load("ablations/base.yaml"), base),
             (std::set<std::string>{"train.fine.enabled", "train.normals.enabled"}));
   EXPECT_EQ(differing_keys(load("ablations/base_fine.yaml"), base), (std::set<std::string>{"train.normals.enabled"}));

@@ -121,6 +121,24 @@ TEST(SignedDistance, QueryMatchesOperatorAndBoundedAgrees) {
   }
 }
 
+// clamped(p, c) is exactly clamp(d, -c, c) on a closed mesh, near and far.
+TEST(SignedDistance, ClampedIsTheClampedDistance) {
+  const TriangleMesh m = test_shapes::bumpy_head(10);
+  const SignedDistance sdf(m);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1, 1);
+  int far_inside = 0, far_outside = 0;
+  for (int n = 0; n < 5000; ++n) {
+    const Eigen::Vector3d p(u(rng), u(rng), u(rng));
+    const double d = sdf(p);
+    for (double c : {0.04, 0.15}) ASSERT_EQ(sdf.clamped(p, c), std::clamp(d, -c, c)) << p.transpose() << " c " << c;
+    far_inside += d < -0.04;
+    far_outside += d > 0.04;
+  }
+  EXPECT_GT(far_inside, 200);
+  EXPECT_GT(far_outside, 200);
+}
+
 TEST(SignedDistance, NarrowBandIsExactlyTheDenseBand) {
   // The second sphere nearly touches the cube's faces, so the band reaches the grid border.
   for (const auto& [m, band] : {std::make_pair(test_shapes::bumpy_head(8), 0.1),
