@@ -4,8 +4,8 @@
 # build is incremental (ccache makes a clean rebuild cheap).
 #   tools/setup.sh [--no-build] [--bench]
 # --bench also installs the references tools/bench.sh measures against
-# (Open3D; scikit-image, numpy and torch for Python are always installed:
-# tests and tools use them).
+# (Open3D; scikit-image, numpy, torch and torchvision for Python are always
+# installed: tests and tools use them, torchvision for the VGG19 reference).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -14,7 +14,7 @@ packages=(
   libtorch-dev libopenblas0-openmp libjemalloc-dev libgloo-dev
   libeigen3-dev libyaml-cpp-dev libtinyobjloader-dev libopencv-dev
   libcli11-dev nlohmann-json3-dev libgtest-dev libbenchmark-dev zlib1g-dev
-  python3-torch python3-numpy python3-skimage
+  python3-torch python3-torchvision python3-numpy python3-skimage
 )
 
 no_build=0

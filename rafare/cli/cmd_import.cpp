@@ -19,7 +19,9 @@ int run_import(int argc, char** argv) {
                "(train --load-from CKPT). --map rafare: RAFaRe's checkpoint dict (model_state_dict) or a bare state\n"
                "dict of f_base / f_fine, through the released key table; --map pix2pixhd: pix2pixHD's\n"
                "latest_net_G.pth (identical keys) for normal_front / normal_back; --map bisenet: face-parsing.PyTorch's\n"
-               "79999_iter.pth as a parsing checkpoint for `synthesize --parser`. The network is built from\n"
+               "79999_iter.pth as a parsing checkpoint for `synthesize --parser`; --map vgg19: torchvision's vgg19\n"
+               "state dict (vgg19-dcbb9e9d.pth) as the normals stage's perceptual-loss weights\n"
+               "(model.normals.vgg_weights). The network is built from\n"
                "--config (+ key.path=value overrides), by default the paper's sizes.\n"
                "  rafare import --state-dict base.pth --map rafare --out base_import.pt\n"
                "  rafare import --state-dict latest_net_G.pth --map pix2pixhd --module normal_back --out nb.pt",
@@ -27,7 +29,7 @@ int run_import(int argc, char** argv) {
   std::string pth, map, module, out;
   rafare::ImportOptions options;
   app.add_option("--state-dict", pth, "torch.save'd file (zip format)")->required();
-  app.add_option("--map", map, "key map: rafare | pix2pixhd | bisenet")->required();
+  app.add_option("--map", map, "key map: rafare | pix2pixhd | bisenet | vgg19")->required();
   app.add_option("--module", module,
                  "our module: base | fine (rafare; default base), normal_front | normal_back (pix2pixhd; default "
                  "normal_front)");

@@ -109,6 +109,7 @@ void LoggingHook::before_stage(TrainerBase& t) {
   log("stage '" + t.stage().name + "' (" + std::to_string(t.stage_index() + 1) + "/" +
       std::to_string(t.stages().size()) + "): iterations " + std::to_string(t.stage_iter() + 1) + ".." +
       std::to_string(t.stage().max_iters) + ", " + std::to_string(t.stage().iters_per_epoch) + " per epoch");
+  for (const std::string& note : t.stage().notes) log("stage '" + t.stage().name + "': " + note);
 }
 
 void LoggingHook::after_step(TrainerBase& t) {

@@ -1,4 +1,5 @@
 #include "rafare/engine/model_bundle.h"
+#include "rafare/nn/vgg19.h"
 #include "rafare/engine/synth_nets.h"
 
 #include <stdlib.h>
@@ -263,7 +264,7 @@ ExportReport export_bundle(const std::string& checkpoint, const std::string& out
 // --- import ------------------------------------------------------------------
 
 const std::vector<std::string>& import_maps() {
-  static const std::vector<std::string> maps{"rafare", "pix2pixhd", "bisenet"};
+  static const std::vector<std::string> maps{"rafare", "pix2pixhd", "bisenet", "vgg19"};
   return maps;
 }
 
@@ -592,6 +593,27 @@ ImportReport import_state_dict(const std::string& pth, const std::string& map, c
     report.source = "bare state dict";
     report.checkpoint = out_checkpoint;
     report.mapped = import_bisenet_state_dict(pth, out_checkpoint);
+    return report;
+  }
+  if (map == "vgg19") {
+    if (!module_name.empty() && module_name != "vgg19")
+      throw Error("--module '" + module_name + "' does not fit --map vgg19; valid modules: vgg19");
+    ImportReport report;
+    report.module = "vgg19";
+    const Entries given = read_torch_state_dict(pth, &report.source);
+    nn::VGGLoss vgg(nn::VGGLossOptions().enabled(true));
+    try {
+      vgg->load_torchvision_state_dict(std::map<std::string, at::Tensor>(given.begin(), given.end()));
+    } catch (const Error& e) {
+      throw Error("'" + pth + "' is not a torchvision vgg19 state dict: " + e.what());
+    }
+    const std::vector<std::string> keys = nn::VGGLossImpl::required_keys();
+    const std::set<std::string> used(keys.begin(), keys.end());
+    for (const auto& [k, t] : given)
+      if (!used.count(k)) report.ignored.push_back(k);  // conv5_2 on and the classifier: not in the loss
+    report.mapped = keys;
+    write_state_dict(out_checkpoint, state_entries(*vgg));
+    report.checkpoint = out_checkpoint;
     return report;
   }
   const bool rafare_map = map == "rafare";

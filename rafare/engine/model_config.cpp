@@ -47,10 +47,23 @@ ModelConfig model_config_from(const Config& c) {
       .mid_channels(c.get_int("model.base.mid_channels"))
       .features(bf)
       .hourglass_dim(bf)
-      .norm_groups(groups);
-  m.base.backbone(hg).head(sdf_head(bf, c.get_int_list("model.base.mlp")));
-  m.occupancy.backbone(hg).head(
-      nn::SdfMlpOptions::pifu_occupancy(head_channels(bf, c.get_int_list("model.base.mlp"))));
+      .norm_groups(groups)
+      .down(c.get_string("model.base.down") == "none" ? nn::HGDown::kNone : nn::HGDown::kAvgPool);
+  const int64_t base_downsample = c.get_int("model.base.input_downsample");
+  const int64_t base_div = base_downsample * hg.stride() << hg.hg_depth(), res = c.get_int("data.resolution");
+  if (res % base_div != 0)
+    throw Error("data.resolution = " + std::to_string(res) + " must be divisible by model.base.input_downsample (" +
+                std::to_string(base_downsample) + ") x the stem's stride (" + std::to_string(hg.stride()) +
+                ", model.base.down) x 2^model.base.hg_depth (" + std::to_string(int64_t(1) << hg.hg_depth()) +
+                ") = " + std::to_string(base_div));
+  const nn::PixelQueryOptions query = nn::PixelQueryOptions().interpolation(
+      c.get_string("model.interpolation") == "bicubic" ? nn::FeatureInterpolation::kBicubic
+                                                        : nn::FeatureInterpolation::kBilinear);
+  m.base.backbone(hg).head(sdf_head(bf, c.get_int_list("model.base.mlp"))).query(query).input_downsample(base_downsample);
+  m.occupancy.backbone(hg)
+      .head(nn::SdfMlpOptions::pifu_occupancy(head_channels(bf, c.get_int_list("model.base.mlp"))))
+      .query(query)
+      .input_downsample(base_downsample);
 
   const int64_t ff = c.get_int("model.fine.features"), fgroups = c.get_int("model.fine.norm_groups");
   check_groups(ff, fgroups, "model.fine.norm_groups", "model.fine.features");
@@ -60,7 +73,8 @@ ModelConfig model_config_from(const Config& c) {
                       .mid_channels(c.get_int("model.fine.mid_channels"))
                       .features(ff)
                       .norm_groups(fgroups))
-      .head(sdf_head(ff, c.get_int_list("model.fine.mlp")));
+      .head(sdf_head(ff, c.get_int_list("model.fine.mlp")))
+      .query(query);
 
   m.hierarchy.box_size(c.get_int("model.box_size"))
       .fine_target(c.get_string("model.fine_target") == "paper" ? models::FineTarget::kPaperHighPass
@@ -77,6 +91,7 @@ ModelConfig model_config_from(const Config& c) {
       .seed(static_cast<uint64_t>(c.get_int("runtime.seed")) + 1);
   m.normal_resolution = c.get_int("model.normals.resolution");
   m.lambda_feat = c.get_float("model.normals.lambda_feat");
+  m.normals_gan = c.get_bool("model.normals.gan");
   m.lambda_l1 = c.get_float("model.normals.lambda_l1");
   m.lambda_vgg = c.get_float("model.normals.lambda_vgg");
   m.vgg_weights = c.get_string("model.normals.vgg_weights");
@@ -85,7 +100,9 @@ ModelConfig model_config_from(const Config& c) {
                 " needs model.normals.vgg_weights (a torchvision VGG19 state dict file; nothing is downloaded)");
   m.carving.kernel(c.get_string("model.carving.kernel") == "sobel" ? models::CarvingKernel::kSobel7
                                                                     : models::CarvingKernel::kSignRamp7)
-      .scale(c.get_float("model.carving.scale"));
+      .gain(c.get_float("model.carving.gain"))
+      .erosion_radius(c.get_float("model.carving.erosion_radius"))
+      .blur_radius(c.get_float("model.carving.blur_radius"));
   return m;
 }
 

@@ -22,6 +22,7 @@ struct ModelConfig {
   nn::MultiscaleDiscriminatorOptions discriminator;
   int64_t normal_resolution = 512;  // the normal nets' image size
   double lambda_feat = 10, lambda_l1 = 10, lambda_vgg = 0;
+  bool normals_gan = true;  // model.normals.gan: discriminators, LSGAN + feature matching (pix2pixHD)
   std::string vgg_weights;
   models::NormalCarvingOptions carving;
 };

@@ -10,6 +10,7 @@
 #include "rafare/core/error.h"
 #include "rafare/data/pair_dataset_config.h"
 #include "rafare/engine/hooks.h"
+#include "rafare/engine/model_bundle.h"
 #include "rafare/geometry/grid.h"
 #include "rafare/geometry/marching_cubes.h"
 #include "rafare/geometry/mesh_io.h"
@@ -99,13 +100,25 @@ RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
   if (enabled("normals")) {
     normal_front_ = nn::LocalEnhancer(nn::LocalEnhancerOptions(model_.normal_net).seed(seed + 2));
     normal_back_ = nn::LocalEnhancer(nn::LocalEnhancerOptions(model_.normal_net).seed(seed + 3));
-    disc_front_ = nn::MultiscaleDiscriminator(nn::MultiscaleDiscriminatorOptions(model_.discriminator).seed(seed + 4));
-    disc_back_ = nn::MultiscaleDiscriminator(nn::MultiscaleDiscriminatorOptions(model_.discriminator).seed(seed + 5));
-    for (torch::nn::Module* m : {static_cast<torch::nn::Module*>(normal_front_.get()),
-                                 static_cast<torch::nn::Module*>(normal_back_.get()),
-                                 static_cast<torch::nn::Module*>(disc_front_.get()),
-                                 static_cast<torch::nn::Module*>(disc_back_.get())})
-      m->to(device_);
+    if (model_.normals_gan) {
+      disc_front_ = nn::MultiscaleDiscriminator(nn::MultiscaleDiscriminatorOptions(model_.discriminator).seed(seed + 4));
+      disc_back_ = nn::MultiscaleDiscriminator(nn::MultiscaleDiscriminatorOptions(model_.discriminator).seed(seed + 5));
+      disc_front_->to(device_);
+      disc_back_->to(device_);
+    }
+    if (model_.lambda_vgg > 0) {
+      vgg_ = nn::VGGLoss(nn::VGGLossOptions().enabled(true).lambda(model_.lambda_vgg));
+      std::map<std::string, at::Tensor> weights;
+      for (auto& [k, v] : read_torch_state_dict(model_.vgg_weights)) weights.emplace(k, v);
+      try {
+        vgg_->load_torchvision_state_dict(weights);
+      } catch (const Error& e) {
+        throw Error("model.normals.vgg_weights = '" + model_.vgg_weights + "': " + e.what());
+      }
+      vgg_->to(device_);
+    }
+    normal_front_->to(device_);
+    normal_back_->to(device_);
   }
 
   const auto workers = static_cast<size_t>(config.get_int("data.num_workers"));
@@ -114,7 +127,11 @@ RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
     d->config = sc;
     PairDatasetOptions o = pair_dataset_options_from_config(config, config.get_string("data.train_split"));
     if (sc.points > 0) o.points_per_item(sc.points);
-    o.uniform_fraction(sc.uniform_fraction).uniform_clamp(sc.uniform_clamp);
+    o.uniform_fraction(sc.uniform_fraction)
+        .uniform_clamp(sc.uniform_clamp)
+        .surface_fraction(sc.surface_fraction)
+        .surface_sigma(sc.surface_sigma)
+        .face_columns(sc.face_columns);
     d->dataset = std::make_unique<PairDataset>(o);
     d->loader = std::make_unique<PairDataLoader>(make_data_loader(*d->dataset, static_cast<size_t>(sc.batch_size),
                                                                   workers, true, seed + 17, true));
@@ -128,10 +145,17 @@ RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
     } else if (sc.name == "fine") {
       stage.optimizers.push_back({"net", make_optimizer(sc, parameters_of({fine_.get()})), LrSchedule(sc.schedule)});
     } else {
+      stage.notes.push_back(vgg_ ? "VGG19 perceptual loss on: lambda " + std::to_string(model_.lambda_vgg) +
+                                       ", weights " + model_.vgg_weights
+                                 : std::string("VGG19 perceptual loss off (model.normals.lambda_vgg = 0; it needs "
+                                               "model.normals.vgg_weights, a torchvision VGG19 state dict)"));
       stage.optimizers.push_back(
           {"G", make_optimizer(sc, parameters_of({normal_front_.get(), normal_back_.get()})), LrSchedule(sc.schedule)});
-      stage.optimizers.push_back(
-          {"D", make_optimizer(sc, parameters_of({disc_front_.get(), disc_back_.get()})), LrSchedule(sc.schedule)});
+      if (disc_front_)
+        stage.optimizers.push_back(
+            {"D", make_optimizer(sc, parameters_of({disc_front_.get(), disc_back_.get()})), LrSchedule(sc.schedule)});
+      else
+        stage.notes.push_back("no discriminators (model.normals.gan = false): L1 regression of the normal maps");
     }
     add_stage(std::move(stage));
     data_[sc.name] = std::move(d);
@@ -163,6 +187,8 @@ std::map<std::string, torch::nn::Module*> RafareTrainer::checkpoint_modules() {
   if (normal_front_) {
     m["normal_front"] = normal_front_.get();
     m["normal_back"] = normal_back_.get();
+  }
+  if (disc_front_) {
     m["disc_front"] = disc_front_.get();
     m["disc_back"] = disc_back_.get();
   }
@@ -212,8 +238,12 @@ std::map<std::string, double> RafareTrainer::step_base(const PairBatch& b) {
   auto& opt = *stage().optimizers[0].optimizer;
   net->filter(b.input);
   const auto preds = net->query(b.points, b.calib);
+  const StageConfig& sc = data_.at(stage().name)->config;
   const at::Tensor loss =
-      model_.type == "occupancy" ? models::occupancy_loss(preds, b.sdf) : models::sdf_loss(preds, b.sdf);
+      model_.type == "occupancy"
+          ? models::occupancy_loss(preds, b.sdf)
+          : models::sdf_loss(preds, b.sdf,
+                             models::SdfLossOptions().kind(models::parse_sdf_loss(sc.loss)).truncation(sc.truncation));
   opt.zero_grad();
   loss.backward();
   opt.step();
@@ -231,7 +261,9 @@ std::map<std::string, double> RafareTrainer::step_fine(const PairBatch& b) {
   auto& opt = *stage().optimizers[0].optimizer;
   fine_->train();
   fine_->filter(b.input);
-  const at::Tensor loss = models::stacked_mse(fine_->query(b.points, b.calib), target);
+  const StageConfig& sc = data_.at(stage().name)->config;
+  const at::Tensor loss = models::sdf_loss(fine_->query(b.points, b.calib), target,
+                                           models::SdfLossOptions().kind(models::parse_sdf_loss(sc.loss)));
   opt.zero_grad();
   loss.backward();
   opt.step();
@@ -253,11 +285,11 @@ PairBatch normal_view(const PairBatch& in, int64_t r) {
 
 std::map<std::string, double> RafareTrainer::step_normals(const PairBatch& batch) {
   const PairBatch b = normal_view(batch, model_.normal_resolution);
+  const bool gan = static_cast<bool>(disc_front_);
   auto& opt_g = *stage().optimizers[0].optimizer;
-  auto& opt_d = *stage().optimizers[1].optimizer;
   const int64_t n_layers = model_.discriminator.n_layers();
   at::Tensor loss_g = at::zeros({}, b.image.options()), loss_d = at::zeros({}, b.image.options());
-  double gan = 0, fm = 0, l1 = 0, dl = 0;
+  double g_gan_sum = 0, fm = 0, l1 = 0, dl = 0, vgg = 0;
   struct Side {
     nn::LocalEnhancer& g;
     nn::MultiscaleDiscriminator& d;
@@ -265,29 +297,44 @@ std::map<std::string, double> RafareTrainer::step_normals(const PairBatch& batch
   };
   for (Side s : {Side{normal_front_, disc_front_, b.normal_front}, Side{normal_back_, disc_back_, b.normal_back}}) {
     s.g->train();
-    s.d->train();
     const at::Tensor fake = s.g->forward(b.image);
-    const auto pred_fake_d = s.d->forward(at::cat({b.image, fake.detach()}, 1));
-    const auto pred_real = s.d->forward(at::cat({b.image, s.real}, 1));
-    const at::Tensor d_loss = 0.5 * (nn::lsgan_loss(pred_fake_d, false) + nn::lsgan_loss(pred_real, true));
-    const auto pred_fake = s.d->forward(at::cat({b.image, fake}, 1));
-    const at::Tensor g_gan = nn::lsgan_loss(pred_fake, true);
-    nn::ScaleFeatures real_detached = pred_real;
-    for (auto& scale : real_detached)
-      for (auto& f : scale) f = f.detach();
-    const at::Tensor g_fm = nn::feature_matching_loss(pred_fake, real_detached, n_layers, model_.lambda_feat);
     const at::Tensor g_l1 = model_.lambda_l1 * nn::l1_normal_loss(fake, s.real, b.mask);
-    loss_g = loss_g + g_gan + g_fm + g_l1;
-    loss_d = loss_d + d_loss;
-    gan += g_gan.item<double>(), fm += g_fm.item<double>(), l1 += g_l1.item<double>(), dl += d_loss.item<double>();
+    loss_g = loss_g + g_l1;
+    l1 += g_l1.item<double>();
+    if (gan) {
+      s.d->train();
+      const auto pred_fake_d = s.d->forward(at::cat({b.image, fake.detach()}, 1));
+      const auto pred_real = s.d->forward(at::cat({b.image, s.real}, 1));
+      const at::Tensor d_loss = 0.5 * (nn::lsgan_loss(pred_fake_d, false) + nn::lsgan_loss(pred_real, true));
+      const auto pred_fake = s.d->forward(at::cat({b.image, fake}, 1));
+      const at::Tensor g_gan = nn::lsgan_loss(pred_fake, true);
+      nn::ScaleFeatures real_detached = pred_real;
+      for (auto& scale : real_detached)
+        for (auto& f : scale) f = f.detach();
+      const at::Tensor g_fm = nn::feature_matching_loss(pred_fake, real_detached, n_layers, model_.lambda_feat);
+      loss_g = loss_g + g_gan + g_fm;
+      loss_d = loss_d + d_loss;
+      g_gan_sum += g_gan.item<double>(), fm += g_fm.item<double>(), dl += d_loss.item<double>();
+    }
+    if (vgg_) {
+      const at::Tensor g_vgg = vgg_->forward(fake, s.real);  // lambda_vgg inside
+      loss_g = loss_g + g_vgg;
+      vgg += g_vgg.item<double>();
+    }
   }
   opt_g.zero_grad();
   loss_g.backward();
   opt_g.step();
-  opt_d.zero_grad();
-  loss_d.backward();
-  opt_d.step();
-  return {{"loss", loss_g.item<double>()}, {"g_gan", gan}, {"g_feat", fm}, {"g_l1", l1}, {"d", dl}};
+  std::map<std::string, double> losses{{"loss", loss_g.item<double>()}, {"g_l1", l1}};
+  if (gan) {
+    auto& opt_d = *stage().optimizers[1].optimizer;
+    opt_d.zero_grad();
+    loss_d.backward();
+    opt_d.step();
+    losses["g_gan"] = g_gan_sum, losses["g_feat"] = fm, losses["d"] = dl;
+  }
+  if (vgg_) losses["g_vgg"] = vgg;
+  return losses;
 }
 
 std::map<std::string, double> RafareTrainer::validate() {

@@ -8,11 +8,13 @@
 //            (released code; f_base frozen); MSE averaged over stacks.
 //   normals  two pix2pixHD LocalEnhancers regress the front and back normal
 //            maps from the unmasked image, each with a multi-scale
-//            discriminator: LSGAN + feature matching + L1 (+ optional VGG19).
+//            discriminator: LSGAN + feature matching + L1 (+ VGG19 perceptual
+//            loss when model.normals.lambda_vgg > 0, with the torchvision
+//            weights of model.normals.vgg_weights; the stage's log says which).
 //
 // Checkpoint module names (also the export bundle's file names): base, fine,
 // normal_front, normal_back, disc_front, disc_back; only those of enabled
-// stages exist. Each stage has its own loader (batch size, points per item),
+// stages exist (the discriminators only with model.normals.gan). Each stage has its own loader (batch size, points per item),
 // optimizer(s) and LR schedule. Validation (every train.val_period and at
 // each stage end) reports SDF L1 at held-out val points (or normal-map L1 and
 // angle) and writes meshes of the first val samples to <work_dir>/meshes/.
@@ -25,6 +27,7 @@
 #include "rafare/engine/model_config.h"
 #include "rafare/engine/train_config.h"
 #include "rafare/engine/train_loop.h"
+#include "rafare/nn/vgg19.h"
 
 namespace rafare {
 
@@ -73,6 +76,7 @@ class RafareTrainer : public TrainerBase {
   models::FineSdfNet fine_{nullptr};
   nn::LocalEnhancer normal_front_{nullptr}, normal_back_{nullptr};
   nn::MultiscaleDiscriminator disc_front_{nullptr}, disc_back_{nullptr};
+  nn::VGGLoss vgg_{nullptr};  // the normals stage's perceptual loss, when model.normals.lambda_vgg > 0
   std::map<std::string, std::unique_ptr<StageData>> data_;  // by stage name
   std::unique_ptr<PairDataset> val_set_;
   std::string work_dir_;

@@ -27,6 +27,11 @@ StageConfig stage_config_from(const Config& c, const std::string& stage) {
   if (s.points == 0 && c.has("data.points_per_item")) s.points = c.get_int("data.points_per_item");
   s.uniform_fraction = c.get_float(p + "uniform_fraction");
   s.uniform_clamp = c.get_float(p + "uniform_clamp");
+  s.truncation = c.get_float(p + "truncation");
+  s.surface_fraction = c.get_float(p + "surface_fraction");
+  s.surface_sigma = c.get_float(p + "surface_sigma");
+  s.face_columns = c.get_bool(p + "face_columns");
+  s.loss = c.get_string(p + "loss");
   s.optimizer = c.get_string(p + "optimizer");
   s.betas = c.get_float_list(p + "betas");
   LrScheduleOptions& o = s.schedule;

@@ -25,6 +25,11 @@ struct StageConfig {
   int64_t epochs = 1, max_iters = 0, batch_size = 1, points = 0;
   double uniform_fraction = 0;  // of the points: uniform in the cube, SDF from mesh.obj
   double uniform_clamp = 0;     // > 0: their SDF clamped to +-this
+  double surface_fraction = 0;  // of the points: on mesh.obj's surface + N(0, surface_sigma) (PIFu)
+  double surface_sigma = 0.04;
+  double truncation = 0;        // > 0: the SDF loss truncated at +-this (models::sdf_point_loss)
+  std::string loss = "mse";     // the SDF loss: mse (released) | l1
+  bool face_columns = false;    // points only in the columns the reconstruction keeps
   std::string optimizer = "rmsprop";  // "rmsprop" | "adam"
   std::vector<double> betas{0.9, 0.999};
   LrScheduleOptions schedule;

@@ -89,6 +89,7 @@ struct Stage {
   int64_t iters_per_epoch = 1;    // batches per epoch: epoch counters and epoch-based LR
   std::vector<StageOptimizer> optimizers;
   std::vector<std::shared_ptr<Hook>> hooks;  // active during this stage only
+  std::vector<std::string> notes;            // how the stage is set up; LoggingHook logs them at its start
 
   // max_iters = epochs * iters_per_epoch.
   static Stage from_epochs(std::string name, int64_t epochs, int64_t iters_per_epoch);

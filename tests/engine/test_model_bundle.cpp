@@ -6,6 +6,7 @@
 #include <ATen/CPUGeneratorImpl.h>
 #include <ATen/core/Dict.h>
 #include <ATen/ops/empty.h>
+#include <ATen/ops/from_blob.h>
 #include <ATen/ops/randn.h>
 #include <torch/csrc/jit/serialization/pickle.h>
 #include <torch/types.h>
@@ -20,12 +21,14 @@
 
 #include "rafare/core/atomic_file.h"
 #include "rafare/core/config.h"
+#include "rafare/core/npy.h"
 #include "rafare/core/rafare_schema.h"
 #include "rafare/engine/checkpoint.h"
 #include "rafare/engine/model_bundle.h"
 #include "rafare/models/released_keys.h"
 #include "rafare/models/sdf_nets.h"
 #include "rafare/nn/pix2pixhd.h"
+#include "rafare/nn/vgg19.h"
 #include "tests/expect_error.h"
 #include "tests/temp_dir.h"
 #include "tests/subprocess.h"
@@ -322,6 +325,45 @@ TEST(ModelBundle, ImportPix2PixHDRoundTrip) {
                                  dir.path("expected.pt"), &status);
   EXPECT_EQ(status, 0) << py;
   EXPECT_NE(py.find("OK"), std::string::npos) << py;
+}
+
+// torchvision's VGG19 (seeded random weights, made by Python) through
+// `import --map vgg19`: the perceptual loss and its gradient match
+// pix2pixHD's VGGLoss computed by torchvision (tools/reference/vgg_reference.py).
+TEST(ModelBundle, ImportVgg19LossMatchesTorchvision) {
+  if (!python_has_torch()) GTEST_SKIP() << kPython << " cannot import torch (Debian's python3-torch)";
+  TempDir dir("rafare_import_vgg");
+  int status = 0;
+  const std::string py = run_command(std::string(kPython) + " " + tool("vgg_reference.py") + " " + dir.path("ref"), &status);
+  ASSERT_EQ(status, 0) << py << " (torchvision is Debian's python3-torchvision, installed by tools/setup.sh)";
+  const size_t at = py.find("loss=");
+  ASSERT_NE(at, std::string::npos) << py;
+  const double want = std::stod(py.substr(at + 5));
+  const rafare::ImportReport r = rafare::import_state_dict(dir.path("ref/vgg19.pth"), "vgg19", "", dir.path("vgg.pth"));
+  EXPECT_EQ(r.module, "vgg19");
+  EXPECT_EQ(r.mapped.size(), 26u);
+  EXPECT_EQ(r.ignored.size(), 6u);  // conv5_2 .. conv5_4: past relu5_1
+  rn::VGGLoss loss(rn::VGGLossOptions().enabled(true).lambda(10));
+  const auto weights = rafare::read_torch_state_dict(dir.path("vgg.pth"));
+  EXPECT_EQ(weights.size(), 26u);
+  loss->load_torchvision_state_dict(std::map<std::string, at::Tensor>(weights.begin(), weights.end()));
+  auto npy = [&](const std::string& name) {
+    std::vector<int64_t> shape;
+    std::vector<float> v = rafare::read_npy_as<float>(dir.path("ref/" + name), &shape);
+    return at::from_blob(v.data(), shape, at::TensorOptions().dtype(at::kFloat)).clone();
+  };
+  const at::Tensor pred = npy("pred.npy").requires_grad_(true), target = npy("target.npy");
+  const at::Tensor l = loss->forward(pred, target);
+  EXPECT_NEAR(l.item<double>(), want, 1e-5 * want);
+  l.backward();
+  const at::Tensor grad = npy("grad.npy");
+  EXPECT_LT((pred.grad() - grad).abs().max().item<double>(), 1e-4 * grad.abs().max().item<double>());
+  // Not a vgg19 file: named, nothing written.
+  rn::LocalEnhancer normal = tiny_normal();
+  save_pickle(dir.path("g.pth"), dict_of(entries(*normal)));
+  expect_mentions(error_of([&] { rafare::import_state_dict(dir.path("g.pth"), "vgg19", "", dir.path("o.pth")); }),
+                  {"g.pth", "not a torchvision vgg19 state dict", "features.0.weight"});
+  EXPECT_FALSE(fs::exists(dir.path("o.pth")));
 }
 
 TEST(ModelBundle, ImportRejectsUnknownMapsAndModules) {

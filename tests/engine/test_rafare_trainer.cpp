@@ -6,9 +6,13 @@
 #include <ATen/Parallel.h>
 #include <gtest/gtest.h>
 
+#include <torch/csrc/jit/serialization/pickle.h>
+
 #include <filesystem>
+#include <fstream>
 #include <numeric>
 
+#include "rafare/core/atomic_file.h"
 #include "rafare/core/config.h"
 #include "rafare/core/rafare_schema.h"
 #include "rafare/dataset/generator.h"
@@ -139,6 +143,78 @@ TEST(RafareTrainer, AllThreeStagesRunWithCheckpointsLogsAndMeshes) {
   for (auto& e : fs::directory_iterator(work.path("run/tb"))) events += 1;
   EXPECT_EQ(meshes, 2) << "one val mesh at the end of base and one of fine";
   EXPECT_EQ(events, 1);
+}
+
+// The normals stage with model.normals.lambda_vgg: the perceptual loss is
+// built from the given torchvision weights, reported in the losses and the
+// log, and changes what the generators learn; without it the log says it is off.
+TEST(RafareTrainer, VggPerceptualLossChangesTheNormalGenerators) {
+  rafare::testing::TempDir work("rafare_trainer_vgg");
+  c10::Dict<std::string, at::Tensor> vgg;
+  {
+    nn::VGGLoss shapes;
+    at::manual_seed(11);
+    for (const auto& p : shapes->named_parameters()) vgg.insert(p.key(), at::randn(p.value().sizes()) * 0.05);
+  }
+  const std::vector<char> bytes = torch::jit::pickle_save(c10::IValue(vgg));
+  std::ofstream(work.path("vgg19.pth"), std::ios::binary).write(bytes.data(), std::streamsize(bytes.size()));
+  auto run = [&](const std::string& name, std::vector<std::string> extra) {
+    extra.insert(extra.end(), {"train.base.enabled=false", "train.fine.enabled=false", "train.normals.max_iters=1",
+                               "train.val_period=0", "train.checkpoint_period=0", "runtime.deterministic=true"});
+    RafareTrainer t(quick(work.path(name), extra), quiet());
+    t.train();
+    std::map<std::string, at::Tensor> w;
+    for (const auto& p : t.checkpoint_modules().at("normal_front")->named_parameters()) w[p.key()] = p.value().clone();
+    return std::make_pair(t.last_losses(), w);
+  };
+  const auto [off_losses, off] = run("off", {});
+  const auto [on_losses, on] =
+      run("on", {"model.normals.lambda_vgg=10", "model.normals.vgg_weights=" + work.path("vgg19.pth")});
+  EXPECT_FALSE(off_losses.count("g_vgg"));
+  ASSERT_TRUE(on_losses.count("g_vgg"));
+  EXPECT_GT(on_losses.at("g_vgg"), 0.0);
+  EXPECT_NEAR(on_losses.at("loss"), off_losses.at("loss") + on_losses.at("g_vgg"), 1e-4 * on_losses.at("loss"));
+  double changed = 0;
+  for (const auto& [k, t] : on) changed = std::max(changed, (t - off.at(k)).abs().max().item<double>());
+  EXPECT_GT(changed, 0.0) << "the VGG term must reach the generator's gradient";
+  const std::string log_on = rafare::read_file(work.path("on/logs/train.log"));
+  const std::string log_off = rafare::read_file(work.path("off/logs/train.log"));
+  EXPECT_NE(log_on.find("VGG19 perceptual loss on: lambda 10"), std::string::npos) << log_on;
+  EXPECT_NE(log_off.find("VGG19 perceptual loss off"), std::string::npos) << log_off;
+  // A file that is not a VGG19 state dict is named.
+  c10::Dict<std::string, at::Tensor> other;
+  other.insert("x", at::zeros({2}));
+  const std::vector<char> b2 = torch::jit::pickle_save(c10::IValue(other));
+  std::ofstream(work.path("other.pth"), std::ios::binary).write(b2.data(), std::streamsize(b2.size()));
+  try {
+    RafareTrainer t(quick(work.path("bad"), {"model.normals.lambda_vgg=10", "model.normals.vgg_weights=" +
+                                                                                 work.path("other.pth")}),
+                    quiet());
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("other.pth"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("features.0.weight"), std::string::npos) << e.what();
+  }
+}
+
+// model.normals.gan = false: no discriminators, the generators learn the L1
+// regression alone, and the log says so.
+TEST(RafareTrainer, NormalsWithoutGanHaveNoDiscriminators) {
+  rafare::testing::TempDir work("rafare_trainer_nogan");
+  RafareTrainer t(quick(work.path("run"), {"train.base.enabled=false", "train.fine.enabled=false",
+                                           "train.normals.max_iters=2", "train.val_period=0",
+                                           "train.checkpoint_period=0", "model.normals.gan=false"}),
+                  quiet());
+  const auto modules = t.checkpoint_modules();
+  EXPECT_TRUE(modules.count("normal_front") && modules.count("normal_back"));
+  EXPECT_FALSE(modules.count("disc_front") || modules.count("disc_back"));
+  t.train();
+  EXPECT_TRUE(t.last_losses().count("g_l1"));
+  EXPECT_FALSE(t.last_losses().count("g_gan") || t.last_losses().count("d"));
+  // float32 sums: equal to rounding.
+  EXPECT_NEAR(t.last_losses().at("loss"), t.last_losses().at("g_l1"), 1e-6 * t.last_losses().at("g_l1"));
+  const std::string log = rafare::read_file(work.path("run/logs/train.log"));
+  EXPECT_NE(log.find("no discriminators (model.normals.gan = false)"), std::string::npos) << log;
 }
 
 TEST(RafareTrainer, AFineStageWithoutSdfModelIsAnError) {
