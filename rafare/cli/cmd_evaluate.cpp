@@ -4,6 +4,8 @@
 #include <CLI/CLI.hpp>
 
 #include <chrono>
+#include <cmath>
+#include <utility>
 #include <cstdio>
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
@@ -15,12 +17,14 @@
 #include "rafare/benchmark/heatmap.h"
 #include "rafare/benchmark/mean_shape_baseline.h"
 #include "rafare/cli/command.h"
+#include "rafare/core/atomic_file.h"
 #include "rafare/core/error.h"
 #include "rafare/geometry/mesh_io.h"
 #include "rafare/render/image_io.h"
 #include "rafare/render/image_resize.h"
 #include "rafare/render/renderer.h"
 #ifdef RAFARE_WITH_TORCH
+#include "rafare/data/pair_dataset.h"
 #include "rafare/eval/reconstructor.h"
 #endif
 
@@ -81,6 +85,31 @@ void write_render(const std::string& path, const bm::EvalCase& c, const std::vec
   rafare::render::write_png(path, row);
 }
 
+#ifdef RAFARE_WITH_TORCH
+// Mean angle (degrees) between the predicted and ground-truth normals over the
+// face pixels where both are valid, front and back maps; -1 without maps.
+std::pair<double, double> normal_angles(const rafare::eval::Reconstruction& r, const std::string& sample) {
+  double angle[2] = {-1, -1};
+  const at::Tensor* pred[2] = {&r.normal_front, &r.normal_back};
+  const char* files[2] = {"normal_front.png", "normal_back.png"};
+  for (int side = 0; side < 2; ++side) {
+    const cv::Mat png = cv::imread((fs::path(sample) / files[side]).string(), cv::IMREAD_COLOR);
+    if (png.empty()) return {-1, -1};
+    const int64_t s = pred[side]->size(-1);
+    cv::Mat small = png;
+    if (png.cols != s) small = rafare::render::resize_square(png, int(s), rafare::render::ResizeMode::kImage);
+    const at::Tensor gt = rafare::decode_normal_map(small).unsqueeze(0);
+    const at::Tensor p = *pred[side] / pred[side]->norm(2, 1, true).clamp_min(1e-8);
+    const at::Tensor g = gt / gt.norm(2, 1, true).clamp_min(1e-8);
+    const at::Tensor valid = r.normal_mask.gt(0.5).logical_and(gt.norm(2, 1, true).gt(0.5)).to(at::kFloat);
+    const double n = valid.sum().item<double>();
+    if (n < 1) return {-1, -1};
+    angle[side] = ((p * g).sum(1, true).clamp(-1, 1).acos() * valid).sum().item<double>() / n * 180.0 / M_PI;
+  }
+  return {angle[0], angle[1]};
+}
+#endif
+
 int run_evaluate(int argc, char** argv) {
   CLI::App app(
       "Evaluate reconstructions with the FaceScape single-view protocol (depth alignment, cylindrical unwrap,\n"
@@ -94,7 +123,7 @@ int run_evaluate(int argc, char** argv) {
   std::string dataset, split = "test", out, benchmark, data, device = "cpu", pred_frame = "benchmark";
   std::vector<std::string> models, pred_dirs, names;
   bool no_baseline = false, no_heatmaps = false, no_renders = false, dense = false, no_fine = false,
-       no_normals = false;
+       no_normals = false, gt_normals = false;
   int resolution = 256, limit = 0, cube_input = 512;
   double heat_max = 5;
   app.add_option("--dataset", dataset, "a dataset in the layout of datasets/README.md");
@@ -121,6 +150,9 @@ int run_evaluate(int argc, char** argv) {
   app.add_flag("--dense", dense, "--model: dense grid evaluation instead of coarse to fine");
   app.add_flag("--no-fine", no_fine, "--model: skip f_fine");
   app.add_flag("--no-normals", no_normals, "--model: skip the normal carving");
+  app.add_flag("--gt-normals", gt_normals,
+               "--model: carve with each sample's ground-truth normal maps instead of the normal nets' (the ceiling "
+               "of f_norm; the bundle needs no normal nets)");
   app.add_option("--device", device, "--model: cpu, cuda or cuda:N")->capture_default_str();
   try {
     app.parse(argc, argv);
@@ -181,6 +213,10 @@ int run_evaluate(int argc, char** argv) {
     const std::string& pred_dir = dirs[m];
     fs::create_directories(pred_dir);
     const int size = rec.input_resolution();
+    // The normal nets against the sample's ground-truth maps (face region).
+    std::string normals_csv = "id,front_deg,back_deg\n";
+    double front_sum = 0, back_sum = 0;
+    int normals_n = 0;
     for (size_t i = 0; i < suite.cases.size(); ++i) {
       const bm::EvalCase& c = suite.cases[i];
       const std::string sample = fs::path(c.gt_path).parent_path().string();
@@ -191,8 +227,27 @@ int run_evaluate(int argc, char** argv) {
         if (image.empty() || parsing.empty() || parsing.type() != CV_8UC1)
           throw Error(sample + ": image.png or parsing.png missing or unreadable");
         using rafare::render::ResizeMode;
+        rafare::eval::ReconstructOptions oc = o;
+        if (gt_normals) {
+          for (auto [name, map] : {std::pair{"normal_front.png", &oc.normal_front},
+                                   std::pair{"normal_back.png", &oc.normal_back}}) {
+            const std::string file = (fs::path(sample) / name).string();
+            const cv::Mat png = cv::imread(file, cv::IMREAD_COLOR);
+            if (png.empty()) throw Error(file + ": missing or unreadable (--gt-normals needs the sample's normal maps)");
+            *map = rafare::decode_normal_map(png).unsqueeze(0);
+          }
+        }
         const auto r = rec.reconstruct(rafare::render::resize_square(image, size, ResizeMode::kImage),
-                                       rafare::render::resize_square(parsing, size, ResizeMode::kLabels), o);
+                                       rafare::render::resize_square(parsing, size, ResizeMode::kLabels), oc);
+        if (r.used_normals && !gt_normals) {
+          const auto [front, back] = normal_angles(r, sample);
+          if (front >= 0) {
+            char line[160];
+            std::snprintf(line, sizeof line, "%s,%.3f,%.3f\n", c.id.c_str(), front, back);
+            normals_csv += line;
+            front_sum += front, back_sum += back, ++normals_n;
+          }
+        }
         if (r.mesh.num_faces() == 0) throw Error("no surface found");
         rafare::geometry::write_mesh(target, r.mesh);
         std::printf("%s: reconstructed %s (%zu/%zu) in %.2f s\n", methods[m].c_str(), c.id.c_str(), i + 1,
@@ -202,6 +257,12 @@ int run_evaluate(int argc, char** argv) {
         std::fprintf(stderr, "rafare evaluate: %s: %s: reconstruction failed: %s\n", methods[m].c_str(),
                      c.id.c_str(), e.what());
       }
+    }
+    if (normals_n > 0) {
+      const std::string file = (fs::path(out) / ("normals_" + slug(methods[m]) + ".csv")).string();
+      rafare::write_file_atomically(file, normals_csv);
+      std::printf("%s: normal nets' mean angle on the face region: front %.2f deg, back %.2f deg (%d images) -> %s\n",
+                  methods[m].c_str(), front_sum / normals_n, back_sum / normals_n, normals_n, file.c_str());
     }
 #else
     throw Error("--model needs a build with LibTorch (RAFARE_WITH_TORCH); give --pred instead");

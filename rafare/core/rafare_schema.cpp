@@ -4,6 +4,11 @@
 #include "rafare/core/error.h"
 
 namespace rafare {
+namespace {
+// models/normal_carving.h's kReleasedGain and kReleasedRadius (core does not include models).
+double models_carving_released_gain() { return 0.0005 * 84.0 * 2.0 / 511.0; }
+double models_carving_released_radius() { return 7.0 * 2.0 / 511.0; }
+}  // namespace
 
 void declare_runtime_keys(Schema& s) {
   s.add_int("runtime.threads", 0, "CPU threads (OpenMP and torch intra-op); 0 = all cores", Range::at_least(0))
@@ -22,6 +27,10 @@ void declare_data_keys(Schema& s) {
                Range::at_least(16))
       .add_int("data.points_per_item", 5000, "3D query points sampled per training item", Range::at_least(1))
       .add_int("data.num_workers", 2, "data loader worker threads; 0 = load on the training thread",
+               Range::at_least(0))
+      .add_int("data.cache_mb", 0,
+               "keep decoded training samples in memory up to this many MiB (about 1.7 MiB each at 256 px): "
+               "later epochs skip the PNG decoding; 0 = off",
                Range::at_least(0))
       .add_bool("data.skip_bad_samples", false,
                 "skip (and log) unreadable or invalid samples instead of failing")
@@ -69,6 +78,23 @@ void declare_stage_keys(Schema& s, const std::string& stage, const std::string& 
       .add_float(p + "uniform_clamp", 0.0,
                  "> 0: the uniform points' SDF clamped to +-this (cube units, DeepSDF's truncation); 0: exact",
                  Range::at_least(0))
+      .add_float(p + "surface_fraction", 0.0,
+                 "fraction of the points drawn on mesh.obj's surface and moved by N(0, surface_sigma^2) per axis, "
+                 "with their exact SDF (PIFu's sampling: 16/17 with uniform_fraction 1/17)",
+                 Range::between(0, 1))
+      .add_float(p + "surface_sigma", 0.04, "std of the surface points' offset (cube units)", Range::at_least(0))
+      .add_string(p + "loss", "mse",
+                  "the SDF stages' (base, fine) regression loss: mse (the released code) or l1 (DeepSDF's; the "
+                  "median, so regions no image shows do not dominate)",
+                  {"mse", "l1"})
+      .add_bool(p + "face_columns", false,
+                "draw the points only in the columns the reconstruction keeps (the face mask dilated by the "
+                "released 13 px at 512): the other columns are set outside at reconstruction")
+      .add_float(p + "truncation", 0.0,
+                 "> 0: a truncated SDF loss (cube units): points whose target is at least this far from the "
+                 "surface only have to be predicted at least this far on the right side; 0: the plain MSE "
+                 "(released). The base stage of an SDF model",
+                 Range::at_least(0))
       .add_string(p + "optimizer", d.optimizer, "optimizer (RMSprop as released, Adam as pix2pixHD)",
                   {"rmsprop", "adam"})
       .add_float(p + "lr", d.lr, "base learning rate", Range::greater_than(0))
@@ -85,6 +111,12 @@ void declare_stage_keys(Schema& s, const std::string& stage, const std::string& 
       .add_float_list(p + "betas", d.betas, "Adam's (beta1, beta2)", Range::between(0, 0.999999), Length::exactly(2))
       .add_int(p + "niter", d.niter, "linear_decay: epochs at the base LR", Range::at_least(0))
       .add_int(p + "niter_decay", d.niter_decay, "linear_decay: epochs of linear decay to 0", Range::at_least(1))
+      .add_check(p + "surface_fraction + uniform_fraction <= 1", [p](const Config& c) {
+        const double sf = c.get_float(p + "surface_fraction"), uf = c.get_float(p + "uniform_fraction");
+        if (sf + uf > 1 + 1e-9)
+          throw Error("keys '" + p + "surface_fraction' = " + value_to_string(sf) + " and '" + p +
+                      "uniform_fraction' = " + value_to_string(uf) + " sum to more than 1");
+      })
       .add_check(p + "lr_steps increasing", [p](const Config& c) {
         const auto& steps = c.get_int_list(p + "lr_steps");
         for (size_t i = 1; i < steps.size(); ++i)
@@ -126,12 +158,23 @@ void declare_model_keys(Schema& s) {
   s.add_string("model.type", "sdf", "sdf: the hierarchical SDF of the paper; occupancy: PIFu's occupancy baseline",
                {"sdf", "occupancy"})
       .add_string("model.fine_target", "paper",
-                  "paper: f_fine learns d - box5(d), composed box5(base) + fine; released: it learns gt - base "
-                  "prediction, composed box5(base) + 0.001 fine",
+                  "paper: f_fine learns d - box5(d), composed box5(base) + fine; released: it learns (gt - base "
+                  "prediction) / 0.001, composed base + 0.001 fine (the released factor, read consistently)",
                   {"paper", "released"})
       .add_int("model.box_size", 5, "k of the k^3 mean filter of eq. 2", Range::at_least(1))
+      .add_string("model.interpolation", "bilinear",
+                  "how f_base, f_fine and the occupancy net read their feature maps at a point: bilinear (the "
+                  "released code; the surface kinks along every feature cell) or bicubic (smooth across cells)",
+                  {"bilinear", "bicubic"})
       .add_int("model.base.num_stacks", 4, "hourglass stacks of f_base", Range::between(1, 8))
       .add_int("model.base.hg_depth", 2, "recursion depth of each hourglass", Range::between(1, 6))
+      .add_int("model.base.input_downsample", 1,
+               "f_base (and the occupancy net) see the input area-averaged by this factor: 1 = data.resolution "
+               "(the paper); 2 halves the image for the large-scale network",
+               Range::between(1, 8))
+      .add_string("model.base.down", "ave_pool",
+                  "the stem's second halving: ave_pool (released; output stride 4) or none (stride 2)",
+                  {"ave_pool", "none"})
       .add_int("model.base.stem_channels", 64, "channels of the stem conv7x7", Range::at_least(1))
       .add_int("model.base.mid_channels", 128, "channels of the stem's ConvBlocks", Range::at_least(1))
       .add_int("model.base.features", 256, "feature channels of every stack", Range::at_least(1))
@@ -154,6 +197,9 @@ void declare_model_keys(Schema& s) {
       .add_int("model.normals.ndf", 64, "discriminator width", Range::at_least(1))
       .add_int("model.normals.num_d", 2, "discriminator scales", Range::between(1, 4))
       .add_int("model.normals.n_layers_d", 3, "layers per discriminator", Range::between(1, 6))
+      .add_bool("model.normals.gan", true,
+                "train the normal nets as pix2pixHD does, with multi-scale discriminators (LSGAN + feature "
+                "matching); false: L1 (+ VGG) regression only, about twice as fast")
       .add_float("model.normals.lambda_feat", 10.0, "weight of the feature-matching loss", Range::at_least(0))
       .add_float("model.normals.lambda_l1", 10.0, "weight of the L1 loss to the ground-truth normal map",
                  Range::at_least(0))
@@ -163,8 +209,14 @@ void declare_model_keys(Schema& s) {
                   "torchvision VGG19 state dict file (.pth) for the perceptual loss; nothing is downloaded")
       .add_string("model.carving.kernel", "sobel", "7x7 kernel of the normal carving: sobel (paper) or sign_ramp "
                   "(released code)", {"sobel", "sign_ramp"})
-      .add_float("model.carving.scale", 0.0005, "displacement per unit of the carving kernel's response",
-                 Range::at_least(0));
+      .add_float("model.carving.gain", models_carving_released_gain(),
+                 "surface shift per unit of normal divergence (cube units^2, any map resolution); the default is "
+                 "the released 0.0005 per kernel unit at 512 px",
+                 Range::at_least(0))
+      .add_float("model.carving.erosion_radius", models_carving_released_radius(),
+                 "erosion radius of the carving's face mask (cube units; the released 7 px at 512)", Range::at_least(0))
+      .add_float("model.carving.blur_radius", models_carving_released_radius(),
+                 "blur radius of the carving's face mask (cube units; the released 7 px at 512)", Range::at_least(0));
 }
 
 const Schema& rafare_schema() {

@@ -23,6 +23,9 @@ void check(const GridEvalOptions& o) {
   if (!o.columns.empty() && o.columns.size() != rr)
     throw Error("grid evaluation: columns mask has " + std::to_string(o.columns.size()) + " entries, expected R*R = " +
                 std::to_string(rr));
+  if (!o.column_band.empty() && o.column_band.size() != rr)
+    throw Error("grid evaluation: column_band has " + std::to_string(o.column_band.size()) +
+                " entries, expected R*R = " + std::to_string(rr));
 }
 
 // The (R+1)^3 lattice the refinement works on: node index R sits at x = +1,
@@ -137,12 +140,19 @@ GridEvalResult evaluate_grid_dense(const SdfQuery& query, const GridEvalOptions&
 GridEvalResult evaluate_grid_coarse_to_fine(const SdfQuery& query, const GridEvalOptions& o) {
   check(o);
   const int R = o.resolution;
+  const double voxel = 2.0 / R;
+  // The refine test of a cell of side s: its corners' |sdf| against half its
+  // diagonal (no point of a cube is farther than that from its nearest
+  // corner) plus the band.
+  auto limit_of = [&](int s) { return 0.5 * s * std::sqrt(3.0) * voxel + o.band; };
+  // A truncated SDF proves nothing about cells whose limit reaches the
+  // truncation: start at the coarsest spacing whose test can conclude.
+  auto conclusive = [&](int s) { return o.truncation <= 0 || limit_of(s) < o.truncation; };
   int s0 = 1;
-  while (s0 * 2 <= std::max(1, o.coarse_step) && R % (s0 * 2) == 0) s0 *= 2;
+  while (s0 * 2 <= std::max(1, o.coarse_step) && R % (s0 * 2) == 0 && conclusive(s0 * 2)) s0 *= 2;
   Lattice L(R);
   const int N = L.N;
   fix_columns(o, L);
-  const double voxel = 2.0 / R;
 
   std::vector<int64_t> per_level;
   int64_t total = 0;
@@ -161,8 +171,27 @@ GridEvalResult evaluate_grid_coarse_to_fine(const SdfQuery& query, const GridEva
       for (int k = 0; k < R; k += s0) active.push_back({i, j, k});
 
   std::vector<uint8_t> surface(size_t(N) * N * N, 0);
+  // The largest column_band over the columns a cell of side s at (i, j)
+  // touches (i .. i + s, j .. j + s, clamped to the grid), per level.
+  auto cell_band = [&](int s) {
+    std::vector<float> m;
+    if (o.column_band.empty()) return m;
+    const int n = R / s + 1;
+    m.assign(size_t(n) * n, 0.f);
+    for (int ci = 0; ci < n; ++ci)
+      for (int cj = 0; cj < n; ++cj) {
+        float v = 0.f;
+        for (int i = ci * s; i <= std::min(R - 1, ci * s + s); ++i)
+          for (int j = cj * s; j <= std::min(R - 1, cj * s + s); ++j) v = std::max(v, o.column_band[size_t(i) * R + j]);
+        m[size_t(ci) * n + cj] = v;
+      }
+    return m;
+  };
   for (int s = s0;; s /= 2) {
-    const double limit = s * std::sqrt(3.0) * voxel + o.band;
+    const double limit = limit_of(s);
+    const bool decides = conclusive(s);
+    const std::vector<float> extra = cell_band(s);
+    const int per_row = R / s + 1;
     std::vector<Cell> refined;
     for (const Cell& c : active) {
       float v[8];
@@ -176,7 +205,9 @@ GridEvalResult evaluate_grid_coarse_to_fine(const SdfQuery& query, const GridEva
         (x < 0 ? neg : pos) = true;
         amin = std::min(amin, std::fabs(x));
       }
-      if ((neg && pos) || amin < limit) {
+      const double cell_limit = extra.empty() ? limit : limit + extra[size_t(c.i / s) * per_row + c.j / s];
+      const bool cell_decides = decides && (o.truncation <= 0 || cell_limit < o.truncation);
+      if ((neg && pos) || amin < cell_limit || !cell_decides) {
         refined.push_back(c);
         continue;
       }

@@ -8,11 +8,17 @@
 //  1. Nodes at multiples of s0 = coarse_step are queried (the lattice runs to
 //     index R, one node beyond the grid, so the top cells close).
 //  2. A cell of side s (voxels) is refined when its 8 corners disagree in sign
-//     or min |sdf| < s * sqrt(3) * 2/R + band: for a distance function, a
-//     corner with |sdf| above the cell diagonal proves the cell holds no
-//     surface; `band` leaves room for what is added to the SDF later (the
-//     fine residual, normal carving). Refining queries the cell's nodes at
-//     spacing s/2, until s = 1.
+//     or min |sdf| < s * sqrt(3)/2 * 2/R + band: no point of a cube lies
+//     farther than half its diagonal from its nearest corner, so for a
+//     distance function corners all farther than that from the surface prove
+//     the cell holds none; `band` leaves room for what is added to the SDF
+//     later (the fine residual, normal carving). Refining queries the cell's
+//     nodes at spacing s/2, until s = 1.
+//     A truncated SDF (truncation > 0: a distance only within `truncation` of
+//     the surface, beyond it just at least that far on the right side, as
+//     trained with a truncated loss) proves this only while the limit stays
+//     below the truncation: the first spacing is the coarsest (<= coarse_step)
+//     for which it does.
 //  3. At s = 1 the cells that pass the same test are the surface set; their
 //     nodes dilated by `dilate` voxels (Chebyshev) are queried too, so that
 //     a k^3 box filter (dilate = k/2) sees exact values around the surface.
@@ -44,10 +50,15 @@ struct GridEvalOptions {
   // R = 256 starts from 32^3 cells). Lowered to the largest power of two
   // dividing R when it does not.
   int coarse_step = 8;
-  double band = 0;          // cube units added to the cell diagonal in the refine test
+  double band = 0;          // cube units added to half the cell diagonal in the refine test
+  double truncation = 0;    // > 0: the query is a truncated SDF (a distance within this of the surface)
   int dilate = 0;           // voxels around the surface set queried exactly (box filter: k/2)
   int64_t chunk = 65536;    // points per callback call
   std::vector<uint8_t> columns;  // empty (all on) or R*R, index i*R + j, 0 = column skipped
+  // Empty, or R*R cube units added to `band` per column (index i*R + j): room
+  // for a later change that differs by column (normal carving's shift), so a
+  // cell's test uses the largest of its columns instead of the image's.
+  std::vector<float> column_band;
   float skipped_value = 1.f;
 };
 

@@ -142,6 +142,7 @@ struct Reconstructor::Impl {
   at::Device device{at::kCPU};
   ModelConfig model;
   int input_resolution = 512;
+  double truncation = 0;  // train.base.truncation: f_base is a distance only within it
   std::shared_ptr<models::PixelAlignedNetImpl> base, fine;
   std::shared_ptr<nn::LocalEnhancerImpl> normal_front, normal_back;
 };
@@ -163,6 +164,7 @@ Reconstructor::Reconstructor(const std::string& bundle_dir, const std::string& d
   const Config config = load_config(yaml.string(), {}, rafare_schema());
   m.model = model_config_from(config);
   m.input_resolution = int(config.get_int("data.resolution"));
+  m.truncation = config.get_float("train.base.truncation");
 
   auto build = [&](const std::string& name) -> std::shared_ptr<torch::nn::Module> {
     const fs::path file = fs::path(bundle_dir) / (name + ".pth");
@@ -213,7 +215,14 @@ Reconstruction Reconstructor::reconstruct(const cv::Mat& image, const cv::Mat& p
   Reconstruction out;
   const bool occupancy = m.model.type == "occupancy";
   out.used_fine = o.use_fine && m.fine && !occupancy;
-  out.used_normals = o.use_normals && has_normals();
+  const bool given_normals = o.normal_front.defined() && o.normal_back.defined();
+  if (o.normal_front.defined() != o.normal_back.defined())
+    throw Error("reconstruct: give both normal maps (front and back) or neither");
+  if (given_normals && (o.normal_front.dim() != 4 || o.normal_front.size(0) != 1 || o.normal_front.size(1) != 3 ||
+                        o.normal_front.size(2) != o.normal_front.size(3) || o.normal_front.sizes() != o.normal_back.sizes()))
+    throw Error("reconstruct: the given normal maps must both be [1, 3, S, S], found " +
+                shape_text(o.normal_front.sizes()) + " and " + shape_text(o.normal_back.sizes()));
+  out.used_normals = o.use_normals && (has_normals() || given_normals);
   const int64_t k = m.model.hierarchy.box_size();
 
   // 1. Encoders.
@@ -222,9 +231,15 @@ Reconstruction Reconstructor::reconstruct(const cv::Mat& image, const cv::Mat& p
   m.base->filter(input);
   if (out.used_fine) m.fine->filter(input);
   at::Tensor normal_front, normal_back, normal_mask;
-  double carve_band = 0;
   models::NormalCarving carving(models::NormalCarvingOptions(m.model.carving).resolution(R));
-  if (out.used_normals) {
+  if (out.used_normals && given_normals) {
+    normal_front = o.normal_front.to(at::kCPU, at::kFloat);
+    normal_back = o.normal_back.to(at::kCPU, at::kFloat);
+    const int64_t nr = normal_front.size(-1);
+    at::Tensor mask = face_mask(parsing);
+    if (mask.size(-1) != nr) mask = (at::adaptive_avg_pool2d(mask, {nr, nr}) > 0.5).to(at::kFloat);
+    normal_mask = mask;
+  } else if (out.used_normals) {
     at::Tensor rgb = rgb_input(image), mask = face_mask(parsing);
     const int64_t nr = m.model.normal_resolution;
     if (rgb.size(-1) != nr) {
@@ -235,11 +250,9 @@ Reconstruction Reconstructor::reconstruct(const cv::Mat& image, const cv::Mat& p
     normal_front = m.normal_front->forward(rgb.to(m.device)).to(at::kCPU);
     normal_back = m.normal_back->forward(rgb.to(m.device)).to(at::kCPU);
     normal_mask = mask;
-    const double df = carving->grid_displacement(normal_front, normal_mask).abs().max().item<double>();
-    const double db = carving->grid_displacement(normal_back, normal_mask).abs().max().item<double>();
-    carve_band = carving->options.scale() * std::max(df, db);
   }
   out.timing.encoders = since(t);
+  if (out.used_normals) out.normal_front = normal_front, out.normal_back = normal_back, out.normal_mask = normal_mask;
 
   // Clean-up columns: the face mask dilated by 13 px at 512 (scaled), sampled
   // at each grid column's pixel (column (x + 1)/2 (W - 1), row (1 - y)/2 (H - 1)).
@@ -293,9 +306,18 @@ Reconstruction Reconstructor::reconstruct(const cv::Mat& image, const cv::Mat& p
   go.resolution = R;
   go.chunk = o.chunk;
   go.coarse_step = o.coarse_step;
-  const int half_box = out.used_fine ? int(k / 2) : 0;
+  const int half_box = out.used_fine && m.model.hierarchy.filters_base() ? int(k / 2) : 0;
   go.dilate = half_box;
-  go.band = o.margin_voxels * 2.0 / R + carve_band;
+  go.band = (o.margin_voxels >= 0 ? o.margin_voxels : out.used_fine ? 1.0 : 0.0) * 2.0 / R;
+  go.truncation = m.truncation;
+  if (out.used_normals) {
+    // The carving moves column (i, j) by its own shift: room for that, column by column.
+    const at::Tensor shift = at::maximum(carving->grid_displacement(normal_front, normal_mask).abs(),
+                                         carving->grid_displacement(normal_back, normal_mask).abs())
+                                 .to(at::kFloat)
+                                 .contiguous();
+    go.column_band.assign(shift.data_ptr<float>(), shift.data_ptr<float>() + shift.numel());
+  }
   // Query columns: the clean-up's, dilated by k/2 so the box filter is exact on them.
   go.columns = keep;
   for (int i = 0; i < R; ++i)

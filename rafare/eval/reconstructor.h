@@ -22,12 +22,15 @@
 //  6. Marching cubes at level 0, the largest connected component. The mesh is
 //     in the cube frame.
 //
-// Coarse to fine matches dense where the SDF behaves as a distance: its
+// Coarse to fine matches dense where the SDF behaves as a distance (within
+// train.base.truncation of the surface when the bundle's f_base was trained
+// with a truncated loss: grid_evaluator.h starts where its test holds): its
 // refine band adds `margin_voxels` (room for the fine residual and the box
-// filter) and the largest carving displacement of the image to each cell's
-// diagonal, and the base grid is exact k/2 voxels around the surface set, so
-// box_k(base) is exact there. Columns outside the clean-up mask (dilated by
-// k/2 for the box filter) are not queried.
+// filter) to half of each cell's diagonal, plus the carving's shift of the
+// cell's own columns (grid_evaluator.h column_band), and the base grid is
+// exact k/2 voxels around the surface set, so box_k(base) is exact there.
+// Columns outside the clean-up mask (dilated by k/2 for the box filter) are
+// not queried.
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -47,13 +50,22 @@ struct ReconstructOptions {
   bool use_normals = true;    // normal carving (ignored when the bundle has no normal nets)
   bool coarse_to_fine = true; // false: the dense R^3 evaluation of the released code
   int coarse_step = 8;        // first node spacing in voxels (8 at R = 256: 32^3 cells)
-  double margin_voxels = 2;   // refine band beyond the cell diagonal, in voxels
+  // Refine band beyond the cell diagonal, in voxels: room for what is added
+  // to f_base after the refinement. < 0 (default): 1 voxel with f_fine (its
+  // residual is 0.001 x its output, p99 0.19 mm on the embedded faces, 0.2
+  // voxels at 256), 0 without (the carving has its own per-column room).
+  double margin_voxels = -1;
   int64_t chunk = 65536;      // points per network query
   int background_dilation = 13;  // px at 512 px input, scaled to the input size
   int border = 5;             // voxels set to border_value on each face of the volume
   float border_value = 0.04f;
   bool largest_component = true;
   bool keep_grid = false;     // also return the final SDF grid
+  // Given front and back normal maps, float [1, 3, S, S] in [-1, 1] (the
+  // loader's decoding, data/pair_dataset.h decode_normal_map): carved with
+  // instead of the normal nets' (which the bundle then need not have), e.g.
+  // the ground truth's, for the ceiling of f_norm. use_normals still applies.
+  at::Tensor normal_front, normal_back;
 };
 
 // Seconds per step (wall clock).
@@ -73,6 +85,10 @@ struct Reconstruction {
   int64_t dense_queries = 0;    // what the dense evaluation sends to the same nets (R^3 per net)
   bool used_fine = false, used_normals = false;
   geometry::Grid sdf;           // the final grid when keep_grid
+  // The normal maps carved with when used_normals, [1, 3, S, S] float CPU
+  // (the nets' at model.normals.resolution, or the given ones), and the face
+  // mask at that size [1, 1, S, S].
+  at::Tensor normal_front, normal_back, normal_mask;
 };
 
 // The networks' 4-channel input [1, 4, H, W] float32 CPU, exactly as the

@@ -105,6 +105,66 @@ TEST(GridEvaluator, TorusAndBumpyEllipsoidAt128MatchDense) {
   }
 }
 
+// A truncated SDF (a distance within 0.04 of the surface, beyond it only
+// +-0.04, as f_base trained with train.base.truncation 0.04): coarse to fine
+// starts at the coarsest spacing its test can trust and still gives the dense
+// grid's mesh, with far fewer queries.
+TEST(GridEvaluator, TruncatedSdfMatchesDense) {
+  const double t = 0.04;
+  Counted s{[t](const at::Tensor& x, const at::Tensor& y, const at::Tensor& z) {
+    return sphere(x, y, z).clamp(-t, t);
+  }};
+  re::GridEvalOptions o;
+  o.truncation = t;
+  o.band = 2 * 2.0 / 256;  // the reconstructor's 2-voxel margin
+  const Compared c = compare(s, 256, o);
+  const double ratio = double(c.dense.queries) / double(c.fine.queries);
+  std::printf("truncated sphere, R=256: %.1fx fewer queries (first level %lld nodes), chamfer %.2e\n", ratio,
+              (long long)c.fine.queries_per_level.front(), c.chamfer);
+  EXPECT_EQ(c.chamfer, 0.0);
+  EXPECT_GE(ratio, 5.0);
+}
+
+// A later per-column change (as normal carving's) is covered column by
+// column: with column_band = |shift|, coarse to fine then shift gives the
+// dense grid then shift, exactly; the room is not spent where the shift is 0.
+TEST(GridEvaluator, ColumnBandCoversAPerColumnShift) {
+  const int R = 128;
+  std::vector<float> shift(size_t(R) * R, 0.f);
+  for (int i = 0; i < R; ++i)
+    for (int j = 0; j < R; ++j) {
+      const double x = -1 + 2.0 * i / R, y = -1 + 2.0 * j / R;
+      shift[size_t(i) * R + j] = x > 0.2 ? float(0.03 * std::sin(20 * y)) : 0.f;  // up to 2 voxels, on one side
+    }
+  auto apply = [&](const rafare::geometry::Grid& g) {
+    rafare::geometry::Grid out = g;
+    for (int i = 0; i < R; ++i)
+      for (int j = 0; j < R; ++j)
+        for (int k = 0; k < R; ++k) out.at(i, j, k) -= shift[size_t(i) * R + j];
+    return rafare::geometry::marching_cubes(out);
+  };
+  Counted s{sphere};
+  re::GridEvalOptions o;
+  o.resolution = R;
+  const auto dense = re::evaluate_grid_dense(s.query(), o);
+  o.column_band.resize(shift.size());
+  for (size_t c = 0; c < shift.size(); ++c) o.column_band[c] = std::fabs(shift[c]);
+  s.points = 0;
+  const auto c2f = re::evaluate_grid_coarse_to_fine(s.query(), o);
+  const int64_t with_band = s.points;
+  EXPECT_EQ(re::chamfer_distance(apply(dense.grid), apply(c2f.grid)), 0.0);
+  // The same room everywhere (the image's largest shift) queries more.
+  o.column_band.clear();
+  o.band = 0.03;
+  s.points = 0;
+  re::evaluate_grid_coarse_to_fine(s.query(), o);
+  std::printf("per-column room: %lld queries; the largest shift everywhere: %lld\n", (long long)with_band,
+              (long long)s.points);
+  EXPECT_LT(with_band, s.points);
+  o.column_band.assign(7, 0.f);
+  expect_mentions(error_of([&] { re::evaluate_grid_coarse_to_fine(s.query(), o); }), {"column_band", "R*R"});
+}
+
 TEST(GridEvaluator, DilationMakesTheBoxFilterSupportExact) {
   Counted s{sphere};
   re::GridEvalOptions o;

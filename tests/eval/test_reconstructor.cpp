@@ -7,6 +7,7 @@
 
 #include <torch/types.h>
 
+#include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include <cstdio>
@@ -19,7 +20,9 @@
 #include "rafare/core/rafare_schema.h"
 #include "rafare/data/pair_dataset.h"
 #include "rafare/dataset/generator.h"
+#include "rafare/core/atomic_file.h"
 #include "rafare/engine/checkpoint.h"
+#include "rafare/engine/rafare_trainer.h"
 #include "rafare/engine/model_bundle.h"
 #include "rafare/eval/grid_evaluator.h"
 #include "rafare/eval/reconstructor.h"
@@ -151,24 +154,64 @@ TEST(Reconstructor, BadBundleAndInputAreErrors) {
   expect_mentions(error_of([&] { rec.reconstruct(image, bad); }), {"label 40"});
 }
 
-// With a trained bundle (an untrained net's SDF has no clean surface):
-// RAFARE_TEST_BUNDLE=DIR RAFARE_TEST_IMAGE=I.png RAFARE_TEST_PARSING=P.png
-// [RAFARE_TEST_RESOLUTION=256] compares coarse to fine with dense.
+// A model trained here as the demo trains f_base (a truncated SDF, far points
+// in the face columns; an untrained net's SDF has no clean surface): coarse to
+// fine gives the dense grid's mesh (Chamfer below 0.02 mm) with at least 10x
+// fewer queries. RAFARE_TEST_BUNDLE=DIR RAFARE_TEST_IMAGE=I.png
+// RAFARE_TEST_PARSING=P.png [RAFARE_TEST_MM=mm per cube unit] run it on
+// another bundle instead (tools/bench_reconstruct.sh: the demo's model).
 TEST(Reconstructor, TrainedBundleCoarseToFineMatchesDense) {
-  const char* bundle = std::getenv("RAFARE_TEST_BUNDLE");
-  const char* image_path = std::getenv("RAFARE_TEST_IMAGE");
-  const char* parsing_path = std::getenv("RAFARE_TEST_PARSING");
-  if (!bundle || !image_path || !parsing_path) GTEST_SKIP() << "set RAFARE_TEST_BUNDLE, RAFARE_TEST_IMAGE, RAFARE_TEST_PARSING";
+  TempDir dir("rafare_trained_bundle");
+  std::string bundle, image_path, parsing_path;
+  double mm_per_unit = 125;
+  const char* given = std::getenv("RAFARE_TEST_BUNDLE");
+  if (given) {
+    const char* image = std::getenv("RAFARE_TEST_IMAGE");
+    const char* parsing = std::getenv("RAFARE_TEST_PARSING");
+    ASSERT_TRUE(image && parsing) << "RAFARE_TEST_BUNDLE needs RAFARE_TEST_IMAGE and RAFARE_TEST_PARSING";
+    bundle = given, image_path = image, parsing_path = parsing;
+    if (const char* mm = std::getenv("RAFARE_TEST_MM")) mm_per_unit = std::atof(mm);
+  } else {
+    rafare::dataset::GeneratorOptions g;
+    g.out = dir.path("data");
+    g.count = 12;
+    g.resolution = 128;
+    g.grid = 128;
+    g.band = 0.04;
+    g.points = 20000;
+    g.seed = 4;
+    g.subdivision = 1;
+    rafare::dataset::make_dataset(g);
+    const rafare::Config c = rafare::load_config(
+        std::string(RAFARE_SOURCE_DIR) + "/configs/quick.yaml",
+        {"data.root=" + g.out, "data.resolution=128", "data.num_workers=0", "train.work_dir=" + dir.path("run"),
+         "train.fine.enabled=false", "train.normals.enabled=false", "train.val_period=0",
+         "train.checkpoint_period=0", "train.base.max_iters=600", "train.base.lr_steps=[200]",
+         "train.base.face_columns=true", "train.base.uniform_fraction=0.1", "train.base.uniform_clamp=0.04",
+         "train.base.truncation=0.04", "train.base.loss=l1", "model.base.hg_depth=3"},
+        rafare::rafare_schema());
+    rafare::RafareTrainerExtras quiet;
+    quiet.progress = false;
+    quiet.val_mesh_count = 0;
+    rafare::RafareTrainer trainer(c, quiet);
+    trainer.train();
+    bundle = dir.path("bundle");
+    rafare::export_bundle(rafare::CheckpointManager(dir.path("run/checkpoints")).resolve("last"), bundle);
+    const std::string sample = g.out + "/samples/" + rafare::dataset::sample_id(11);  // a test-split image
+    image_path = sample + "/image.png", parsing_path = sample + "/parsing.png";
+    mm_per_unit = nlohmann::json::parse(rafare::read_file(sample + "/meta.json"))["mm_per_unit"].get<double>();
+  }
   const char* res = std::getenv("RAFARE_TEST_RESOLUTION");
   re::Reconstructor rec(bundle);
   cv::Mat image = cv::imread(image_path, cv::IMREAD_COLOR), parsing = cv::imread(parsing_path, cv::IMREAD_UNCHANGED);
   re::ReconstructOptions o;
   o.resolution = res ? std::atoi(res) : 256;
+  if (const char* m = std::getenv("RAFARE_TEST_MARGIN")) o.margin_voxels = std::atof(m);
   o.coarse_to_fine = false;
   const re::Reconstruction dense = rec.reconstruct(image, parsing, o);
   o.coarse_to_fine = true;
   const re::Reconstruction c2f = rec.reconstruct(image, parsing, o);
-  const double cd = re::chamfer_distance(dense.mesh, c2f.mesh);
+  const double cd_mm = re::chamfer_distance(dense.mesh, c2f.mesh) * mm_per_unit;
   const double ratio = double(dense.base_queries + dense.fine_queries) / double(c2f.base_queries + c2f.fine_queries);
   for (const auto* r : {&dense, &c2f})
     std::printf("%s: %zu faces, queries base %lld fine %lld, encoders %.2f s queries %.2f s compose %.2f s carving "
@@ -176,11 +219,10 @@ TEST(Reconstructor, TrainedBundleCoarseToFineMatchesDense) {
                 r == &dense ? "dense" : "coarse to fine", r->mesh.num_faces(), (long long)r->base_queries,
                 (long long)r->fine_queries, r->timing.encoders, r->timing.queries, r->timing.compose,
                 r->timing.carving, r->timing.meshing, r->timing.total);
-  std::printf("R = %d: chamfer %.3e (half voxel %.3e), %.1fx fewer queries\n", o.resolution, cd, 1.0 / o.resolution,
-              ratio);
-  EXPECT_GT(dense.mesh.num_faces(), 0u);
-  EXPECT_LT(cd, 1.0 / o.resolution);
-  if (o.resolution >= 256) EXPECT_GE(ratio, 15.0);
+  std::printf("R = %d: chamfer %.4f mm, %.1fx fewer queries\n", o.resolution, cd_mm, ratio);
+  EXPECT_GT(dense.mesh.num_faces(), 1000u);
+  EXPECT_LT(cd_mm, 0.02);
+  if (o.resolution >= 256) EXPECT_GE(ratio, 10.0);
 }
 
 TEST(ReconstructCli, MissingParsingIsAClearError) {
