@@ -19,7 +19,7 @@ count="${RAFARE_ABLATION_COUNT:-160}"
 mkdir -p "$out"
 start=$(date +%s)
 if [ -f "$data/dataset.yaml" ] && grep -q "^count: $count$" "$data/dataset.yaml" &&
-   grep -q "^generator_version: 2$" "$data/dataset.yaml"; then
+   grep -q "^generator_version: 3$" "$data/dataset.yaml"; then
   echo "ablation: $data already holds the dataset ($count samples)"
 else
   "$bin" make-dataset --out "$data" --count "$count" --resolution 512 --grid 256 --band 0.04 \

@@ -18,7 +18,7 @@ bin=build/bin/rafare
 out=datasets/embedded
 count="${RAFARE_DEMO_COUNT:-160}"
 if [ -f "$out/dataset.yaml" ] && grep -q "^count: $count$" "$out/dataset.yaml" &&
-   grep -q "^generator_version: 2$" "$out/dataset.yaml"; then
+   grep -q "^generator_version: 3$" "$out/dataset.yaml"; then
   echo "demo: $out already holds the embedded dataset ($count samples)"
 else
   echo "demo: generating $count samples into $out"

@@ -28,7 +28,10 @@ struct GeneratorOptions {
 };
 
 // 2: mesh_labels.npy (the ground truth's per-face labels, for the evaluation).
-constexpr int kGeneratorVersion = 2;
+// 3: deeper and more skin creases (face/morphable_model.h DetailParams:
+//    forehead, nasolabial, mentolabial, eyelid, tear-trough and glabellar
+//    lines, 0.3-3 mm), so that the mid- and small-scale levels have shape to recover.
+constexpr int kGeneratorVersion = 3;
 
 // The id of sample i: zero-padded to six digits.
 std::string sample_id(int i);

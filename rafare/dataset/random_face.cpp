@@ -5,6 +5,20 @@
 
 namespace rafare::dataset {
 
+nlohmann::json detail_meta(const face::DetailParams& d) {
+  return {{"seed", d.seed},
+          {"bumps", d.bumps},
+          {"forehead_wrinkles", d.forehead_wrinkles},
+          {"wrinkle_spacing", d.wrinkle_spacing},
+          {"nasolabial", d.nasolabial},
+          {"nasolabial_width", d.nasolabial_width},
+          {"crows_feet", d.crows_feet},
+          {"mentolabial", d.mentolabial},
+          {"eyelid", d.eyelid},
+          {"tear_trough", d.tear_trough},
+          {"glabella", d.glabella}};
+}
+
 RandomFace random_face(const face::MorphableModel& model, Random& rng, const PoseRange& range, int resolution) {
   RandomFace f;
   nlohmann::json& meta = f.meta;
@@ -44,12 +58,7 @@ RandomFace random_face(const face::MorphableModel& model, Random& rng, const Pos
   meta["model"]["identity_names"] = model.identity_names();
   meta["model"]["expression"] = coeffs.expression;
   meta["model"]["expression_names"] = model.expression_names();
-  meta["model"]["detail"] = {{"seed", coeffs.detail.seed},
-                             {"bumps", coeffs.detail.bumps},
-                             {"forehead_wrinkles", coeffs.detail.forehead_wrinkles},
-                             {"wrinkle_spacing", coeffs.detail.wrinkle_spacing},
-                             {"nasolabial", coeffs.detail.nasolabial},
-                             {"crows_feet", coeffs.detail.crows_feet}};
+  meta["model"]["detail"] = detail_meta(coeffs.detail);
   meta["texture"] = {{"seed", tex.seed}, {"skin_bgr", {tex.skin[0], tex.skin[1], tex.skin[2]}},
                      {"hair_bgr", {tex.hair[0], tex.hair[1], tex.hair[2]}}};
 

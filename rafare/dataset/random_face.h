@@ -28,6 +28,9 @@ struct RandomFace {
   nlohmann::json meta;                  // datasets/README.md meta.json keys: pose, model, texture, lighting
 };
 
+// meta.json's model.detail: every field of d, by name.
+nlohmann::json detail_meta(const face::DetailParams& d);
+
 // Draws shape, texture, pose, lighting and background from rng, in that order.
 RandomFace random_face(const face::MorphableModel& model, Random& rng, const PoseRange& range, int resolution);
 

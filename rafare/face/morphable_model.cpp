@@ -147,6 +147,28 @@ Eigen::VectorXd MorphableModel::detail(const Eigen::MatrixXd& shape, const Detai
   const Vector3d lc = T(MediapipeContours::kMouthLeftCorner), rc = T(MediapipeContours::kMouthRightCorner);
   const Eigen::Vector2d l_mouth(lc.x() + 0.5, lc.y() - 0.4), r_mouth(rc.x() - 0.5, rc.y() - 0.4);
   const Vector3d l_eye_corner = T(263), r_eye_corner = T(33);
+  // Eye centres and half widths (template x-y plane), for the lid and trough arcs.
+  struct Eye { Eigen::Vector2d c; double a, up, lo; };
+  auto eye = [&](int outer, int inner, int upper, int lower) {
+    const Vector3d o = T(outer), i = T(inner);
+    Eye e;
+    e.c = Eigen::Vector2d(0.5 * (o.x() + i.x()), 0.5 * (T(upper).y() + T(lower).y()));
+    e.a = 0.5 * std::abs(o.x() - i.x());
+    e.up = T(upper).y() - e.c.y();
+    e.lo = e.c.y() - T(lower).y();
+    return e;
+  };
+  const Eye eyes[2] = {eye(263, 362, 386, 374), eye(33, 133, 159, 145)};
+  const double lip_bottom = T(17).y(), chin_y = T(MediapipeContours::kChin).y();
+  const double sulcus_y = lip_bottom - 0.4 * (lip_bottom - chin_y);
+  const double brow_in_y = 0.5 * (T(336).y() + T(107).y());
+  // Distance from q to the ellipse arc (centre c, semi-axes a, b), approximately
+  // (radial, in units of b); upper: only the half above the centre, else below.
+  auto arc_distance = [](const Eigen::Vector2d& q, const Eigen::Vector2d& c, double a, double b, bool upper) {
+    const Eigen::Vector2d r((q.x() - c.x()) / a, (q.y() - c.y()) / b);
+    if (upper ? r.y() < 0 : r.y() > 0) return 1e9;
+    return std::abs(r.norm() - 1.0) * b;
+  };
   for (int v = 0; v < nv; ++v) {
     const double w = H.face_weight[v];
     if (w <= 1e-3) {
@@ -161,12 +183,29 @@ Eigen::VectorXd MorphableModel::detail(const Eigen::MatrixXd& shape, const Detai
     if (fore > 0 && d.forehead_wrinkles > 0) {
       const double t = (p.y() - brow_top) / d.wrinkle_spacing + 0.25 * value_noise(p.x() / 2.0, 0, 0, d.seed + 7);
       const double frac = t - std::floor(t);
-      h -= d.forehead_wrinkles * fore * groove(frac - 0.5, 0.16);
+      h -= d.forehead_wrinkles * fore * groove(frac - 0.5, 0.11);
     }
+    const Eigen::Vector2d q(p.x(), p.y());
     if (d.nasolabial > 0 && p.z() > 0) {
-      const Eigen::Vector2d q(p.x(), p.y());
       const double dist = std::min(segment_distance_2d(q, l_ala, l_mouth), segment_distance_2d(q, r_ala, r_mouth));
-      h -= d.nasolabial * groove(dist, 0.3);
+      h -= d.nasolabial * groove(dist, d.nasolabial_width);
+    }
+    if (d.mentolabial > 0 && p.z() > 0 && std::abs(p.x()) < 2.2) {
+      // A shallow upward arc between the lower lip and the chin, fading at its ends.
+      const double dist = std::abs(p.y() - (sulcus_y + 0.06 * p.x() * p.x()));
+      h -= d.mentolabial * groove(dist, 0.22) * (1 - smoothstep(1.4, 2.2, std::abs(p.x())));
+    }
+    if (p.z() > 0 && (d.eyelid > 0 || d.tear_trough > 0)) {
+      for (const Eye& e : eyes) {
+        if (d.eyelid > 0)
+          h -= d.eyelid * groove(arc_distance(q, e.c, e.a + 0.15, e.up + 0.35, true), 0.1);
+        if (d.tear_trough > 0)
+          h -= d.tear_trough * groove(arc_distance(q, e.c, e.a + 0.3, e.lo + 0.6, false), 0.18);
+      }
+    }
+    if (d.glabella > 0 && p.z() > 0 && std::abs(p.y() - brow_in_y) < 1.0) {
+      const double dist = std::abs(std::abs(p.x()) - 0.45);
+      h -= d.glabella * groove(dist, 0.1) * (1 - smoothstep(0.5, 1.0, std::abs(p.y() - brow_in_y)));
     }
     if (d.crows_feet > 0) {
       for (const Vector3d& e : {l_eye_corner, r_eye_corner}) {
@@ -210,10 +249,19 @@ FaceCoefficients MorphableModel::sample(Random& rng) const {
   }
   c.detail.seed = rng.bits();
   c.detail.bumps = rng.uniform(0.02, 0.08);
-  c.detail.forehead_wrinkles = rng.chance(0.7) ? rng.uniform(0.02, 0.09) : 0.0;
+  c.detail.forehead_wrinkles = rng.chance(0.7) ? rng.uniform(0.03, 0.15) : 0.0;
   c.detail.wrinkle_spacing = rng.uniform(0.9, 1.5);
-  c.detail.nasolabial = rng.chance(0.7) ? rng.uniform(0.03, 0.15) : 0.0;
-  c.detail.crows_feet = rng.chance(0.5) ? rng.uniform(0.02, 0.06) : 0.0;
+  c.detail.nasolabial = rng.chance(0.8) ? rng.uniform(0.05, 0.3) : 0.0;
+  c.detail.crows_feet = rng.chance(0.5) ? rng.uniform(0.03, 0.1) : 0.0;
+  // The creases added in generator version 3 come from their own stream, so
+  // that rng advances as it did before them: hosts, poses and lighting drawn
+  // after a face stay what they were.
+  Random more(c.detail.seed ^ 0x9e3779b97f4a7c15ull);
+  c.detail.nasolabial_width = more.uniform(0.2, 0.35);
+  c.detail.mentolabial = more.chance(0.7) ? more.uniform(0.05, 0.25) : 0.0;
+  c.detail.eyelid = more.chance(0.6) ? more.uniform(0.03, 0.15) : 0.0;
+  c.detail.tear_trough = more.chance(0.5) ? more.uniform(0.03, 0.15) : 0.0;
+  c.detail.glabella = more.chance(0.4) ? more.uniform(0.03, 0.15) : 0.0;
   return c;
 }
 

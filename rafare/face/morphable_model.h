@@ -21,13 +21,21 @@
 
 namespace rafare::face {
 
+// Mid- and fine-scale shape (depths in cm, grooves along the surface normal):
+// what f_fine (narrower than the 5-voxel box filter, ~5 mm) and f_norm are for.
+// sample() draws them within what real faces show (0.3-3 mm deep creases).
 struct DetailParams {
   uint64_t seed = 0;
   double bumps = 0.0;          // cm, amplitude of low-frequency bumps
   double forehead_wrinkles = 0.0;  // cm, groove depth
   double wrinkle_spacing = 1.2;    // cm between forehead folds
   double nasolabial = 0.0;     // cm, depth of the nasolabial folds
+  double nasolabial_width = 0.3;   // cm, the folds' Gaussian width
   double crows_feet = 0.0;     // cm, depth of the eye-corner wrinkles
+  double mentolabial = 0.0;    // cm, depth of the crease between lower lip and chin
+  double eyelid = 0.0;         // cm, depth of the upper-eyelid creases
+  double tear_trough = 0.0;    // cm, depth of the grooves below the eyes
+  double glabella = 0.0;       // cm, depth of the vertical frown lines between the brows
 };
 
 struct FaceCoefficients {

@@ -6,8 +6,11 @@
 #include <cstdio>
 #include <opencv2/imgproc.hpp>
 
+#include <sstream>
+
 #include "rafare/core/error.h"
 #include "rafare/core/labels.h"
+#include "rafare/dataset/random_face.h"
 #include "rafare/dataset/scene_random.h"
 #include "rafare/face/face_texture.h"
 #include "rafare/geometry/triangle_mesh.h"
@@ -81,7 +84,12 @@ PseudoPair synthesize_pair(const face::MorphableModel& model, const HostImage& h
   if (o.random_detail) detail = model.sample(rng).detail;
   geometry::TriangleMesh mesh = fitted_head_in_cube(model, fit, camera, detail);
   for (const auto& v : mesh.vertices)
-    if (!v.allFinite() || v.cwiseAbs().maxCoeff() >= 0.995) return skip("the fitted head leaves the cube");
+    if (!v.allFinite() || v.cwiseAbs().maxCoeff() >= 0.995) {
+      std::ostringstream why;
+      why << "the fitted head leaves the cube (vertex at " << v.x() << ", " << v.y() << ", " << v.z()
+          << "; |coordinates| must stay below 0.995)";
+      return skip(why.str());
+    }
 
   // 2. Textured render under the host's camera.
   const int texture_index = rng.integer(0, static_cast<int>(textures.size()) - 1);
@@ -176,9 +184,7 @@ PseudoPair synthesize_pair(const face::MorphableModel& model, const HostImage& h
   meta["model"]["identity_names"] = model.identity_names();
   meta["model"]["expression"] = fit.expression;
   meta["model"]["expression_names"] = model.expression_names();
-  meta["model"]["detail"] = {{"seed", detail.seed}, {"bumps", detail.bumps}, {"forehead_wrinkles", detail.forehead_wrinkles},
-                             {"wrinkle_spacing", detail.wrinkle_spacing}, {"nasolabial", detail.nasolabial},
-                             {"crows_feet", detail.crows_feet}};
+  meta["model"]["detail"] = dataset::detail_meta(detail);
   meta["lighting"] = light_meta;
   meta["synthesis"] = {{"host", host.id},
                        {"fit_rms_px", fit.rms},

@@ -73,9 +73,10 @@ TEST(MorphableModel, RandomFacesAreClosedFiniteAndVaried) {
     double volume = 0;
     for (auto& f : m.faces) volume += m.vertices[f[0]].dot(m.vertices[f[1]].cross(m.vertices[f[2]])) / 6.0;
     EXPECT_GT(volume, 1500.0);
-    // The detail is fine-scale: under 3 mm anywhere, zero on the cap.
+    // The detail is fine-scale, zero on the cap: each fold at most 3 mm deep
+    // (cm units), plus at most 0.8 mm of bumps where they overlap.
     const Eigen::VectorXd h = model().detail(model().shape(c), c.detail);
-    EXPECT_LT(h.cwiseAbs().maxCoeff(), 0.3);
+    EXPECT_LT(h.cwiseAbs().maxCoeff(), 0.38);
     for (int v = 0; v < h.size(); ++v)
       if (model().head().face_weight[v] == 0) EXPECT_EQ(h[v], 0.0);
   }
