@@ -5,8 +5,8 @@
 # stage (there is no trained paper-size model here): timings and the dense
 # query count do not depend on the weights, the coarse-to-fine query count
 # does (an untrained SDF is near 0 everywhere, so nearly every face column is
-# refined), so the trained quick model's coarse-to-fine saving is printed
-# beside it.
+# refined), so the trained demo model's coarse-to-fine saving and its
+# distance to the dense mesh are printed after it.
 #   tools/bench_reconstruct.sh [DATASET]      (default datasets/embedded)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -32,8 +32,13 @@ echo "## paper-size networks, sample $id, coarse to fine, 256^3"
 # and projected.
 echo "## paper-size networks, sample $id, dense, 128^3 (x8 queries at 256^3)"
 "$bin/rafare" reconstruct --model "$tmp/bundle" --image "$img" --parsing "$par" --out "$tmp/d.ply" --dense --resolution 128
-for quick in experiments/quick/bundle experiments/demo/bundle experiments/demo_uniform/bundle; do
-  [ -d "$quick" ] || continue
-  echo "## a trained embedded model ($quick), same image, coarse to fine"
-  "$bin/rafare" reconstruct --model "$quick" --image "$img" --parsing "$par" --out "$tmp/q.ply"
-done
+# The trained demo model (tools/demo.sh): coarse to fine against dense on the
+# same image, the chamfer distance between the two meshes (mm) and the query
+# saving, all three stages, by the test that CI runs on a model it trains.
+if [ -d experiments/demo/bundle ]; then
+  echo "## the trained demo model (experiments/demo/bundle), sample $id: coarse to fine against dense, 256^3"
+  mm=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['mm_per_unit'])" "$data/samples/$id/meta.json")
+  RAFARE_TEST_BUNDLE=experiments/demo/bundle RAFARE_TEST_IMAGE="$img" RAFARE_TEST_PARSING="$par" RAFARE_TEST_MM="$mm" \
+    "$bin/test_eval_reconstructor" --gtest_filter='Reconstructor.TrainedBundleCoarseToFineMatchesDense' |
+    grep -E '^(dense|coarse to fine|R = )|OK|FAILED'
+fi

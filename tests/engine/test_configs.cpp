@@ -84,16 +84,14 @@ TEST(Configs, EmbeddedAblationsHoldTheSameDifferenceFromQuick) {
 }
 
 // The demo's config is quick.yaml with a wider f_base trained longer, nothing else.
-TEST(Configs, DemoIsQuickWithAWiderLongerBase) {
+TEST(Configs, DemoIsQuickWithADeeperWiderLongerTruncatedBase) {
   EXPECT_EQ(differing_keys(load("demo.yaml"), load("quick.yaml")),
-            (std::set<std::string>{"model.base.stem_channels", "model.base.mid_channels", "model.base.features",
-                                   "model.base.mlp", "train.base.max_iters", "train.base.lr_steps"}));
+            (std::set<std::string>{"data.cache_mb", "model.base.hg_depth", "model.base.input_downsample",
+                                   "model.base.down", "model.base.stem_channels", "model.base.mid_channels",
+                                   "model.base.features", "model.base.mlp", "train.base.max_iters", "train.base.loss",
+                                   "train.base.truncation", "train.base.face_columns", "train.base.uniform_fraction",
+                                   "train.base.uniform_clamp", "train.base.lr_steps"}));
   EXPECT_EQ(resolve_work_dir(load("demo.yaml")), "experiments/demo");
-  EXPECT_EQ(differing_keys(load("demo_uniform.yaml"), load("demo.yaml")),
-            (std::set<std::string>{"train.base.uniform_fraction"}));
-  EXPECT_EQ(load("demo_uniform.yaml").get_float("train.base.uniform_fraction"), 0.0625);
-  EXPECT_EQ(differing_keys(load("demo_uniform_clamp.yaml"), load("demo_uniform.yaml")),
-            (std::set<std::string>{"train.base.uniform_clamp"}));
 }
 
 TEST(Configs, EachConfigHasItsOwnRunFolder) {

@@ -27,6 +27,7 @@
 #include "rafare/eval/grid_evaluator.h"
 #include "rafare/eval/reconstructor.h"
 #include "rafare/geometry/mesh_io.h"
+#include "rafare/render/image_resize.h"
 #include "tests/expect_error.h"
 #include "tests/subprocess.h"
 #include "tests/temp_dir.h"
@@ -204,6 +205,11 @@ TEST(Reconstructor, TrainedBundleCoarseToFineMatchesDense) {
   const char* res = std::getenv("RAFARE_TEST_RESOLUTION");
   re::Reconstructor rec(bundle);
   cv::Mat image = cv::imread(image_path, cv::IMREAD_COLOR), parsing = cv::imread(parsing_path, cv::IMREAD_UNCHANGED);
+  ASSERT_FALSE(image.empty() || parsing.empty()) << image_path << ", " << parsing_path;
+  if (image.cols != rec.input_resolution()) {  // a dataset's 512 px image for a 256 px model, as the CLI resizes
+    image = rafare::render::resize_square(image, rec.input_resolution(), rafare::render::ResizeMode::kImage);
+    parsing = rafare::render::resize_square(parsing, rec.input_resolution(), rafare::render::ResizeMode::kLabels);
+  }
   re::ReconstructOptions o;
   o.resolution = res ? std::atoi(res) : 256;
   if (const char* m = std::getenv("RAFARE_TEST_MARGIN")) o.margin_voxels = std::atof(m);
@@ -222,7 +228,8 @@ TEST(Reconstructor, TrainedBundleCoarseToFineMatchesDense) {
   std::printf("R = %d: chamfer %.4f mm, %.1fx fewer queries\n", o.resolution, cd_mm, ratio);
   EXPECT_GT(dense.mesh.num_faces(), 1000u);
   EXPECT_LT(cd_mm, 0.02);
-  if (o.resolution >= 256) EXPECT_GE(ratio, 10.0);
+  // README prints 14.0x for the model trained here (the target is 10x).
+  if (o.resolution >= 256) EXPECT_GE(ratio, given ? 10.0 : 13.0);
 }
 
 TEST(ReconstructCli, MissingParsingIsAClearError) {

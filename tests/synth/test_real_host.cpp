@@ -35,7 +35,9 @@ TEST(RealHost, TheAstronautFitsAndSynthesizes) {
   cam.width = cam.height = 512;
   const FitResult fit = fit_landmarks(lin, host.landmarks, cam);
   ASSERT_TRUE(fit.converged) << fit.failure;
-  EXPECT_LT(fit.rms, 4.0);  // hand-placed points on another person than the model's mean
+  // Hand-placed points on another person than the model's mean: README prints 1.96 px.
+  std::printf("astronaut fit: %.3f px RMS\n", fit.rms);
+  EXPECT_LT(fit.rms, 2.0);
   const render::HeadAngles a = render::head_angles(fit.pose.rotation);
   EXPECT_LT(std::abs(a.yaw), 15.0);   // she faces the camera
   EXPECT_LT(std::abs(a.roll), 10.0);
