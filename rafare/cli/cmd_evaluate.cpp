@@ -123,7 +123,7 @@ int run_evaluate(int argc, char** argv) {
   std::string dataset, split = "test", out, benchmark, data, device = "cpu", pred_frame = "benchmark";
   std::vector<std::string> models, pred_dirs, names;
   bool no_baseline = false, no_heatmaps = false, no_renders = false, dense = false, no_fine = false,
-       no_normals = false, gt_normals = false;
+       no_normals = false, gt_normals = false, stages = false;
   int resolution = 256, limit = 0, cube_input = 512;
   double heat_max = 5;
   app.add_option("--dataset", dataset, "a dataset in the layout of datasets/README.md");
@@ -153,6 +153,9 @@ int run_evaluate(int argc, char** argv) {
   app.add_flag("--gt-normals", gt_normals,
                "--model: carve with each sample's ground-truth normal maps instead of the normal nets' (the ceiling "
                "of f_norm; the bundle needs no normal nets)");
+  app.add_flag("--stages", stages,
+               "--model: also rows for the earlier levels from the same reconstruction (<method> f_base, <method> "
+               "f_base + f_fine), as --no-fine --no-normals and --no-normals would give");
   app.add_option("--device", device, "--model: cpu, cuda or cuda:N")->capture_default_str();
   try {
     app.parse(argc, argv);
@@ -184,6 +187,8 @@ int run_evaluate(int argc, char** argv) {
   if (pred_frame == "cube") bm::read_predictions_in_cube_frame(suite, cube_input);
   if (limit > 0 && static_cast<size_t>(limit) < suite.cases.size()) suite.cases.resize(limit);
   std::vector<std::string> methods, dirs;
+  // --stages: the rows of model m's earlier levels (index into methods, -1 when none).
+  std::vector<int> base_row(models.size(), -1), base_fine_row(models.size(), -1);
   for (size_t m = 0; m < models.size() + pred_dirs.size(); ++m) {
     std::string name;
     if (!names.empty()) {
@@ -196,10 +201,24 @@ int run_evaluate(int argc, char** argv) {
     }
     for (const auto& other : methods)
       if (other == name) throw Error("two rows are named '" + name + "'; name them with --method");
+    if (stages && m < models.size()) {
+      const bool fine = !no_fine && fs::exists(fs::path(models[m]) / "fine.pth");
+      const bool normals = !no_normals && (gt_normals || fs::exists(fs::path(models[m]) / "normal_front.pth"));
+      auto add_row = [&](const std::string& row) {
+        methods.push_back(row);
+        dirs.push_back((fs::path(out) / "pred" / slug(row)).string());
+        return int(methods.size()) - 1;
+      };
+      if (fine || normals) base_row[m] = add_row(name + " f_base");
+      if (fine && normals) base_fine_row[m] = add_row(name + " f_base + f_fine");
+    }
     methods.push_back(name);
     dirs.push_back(m < models.size() ? (fs::path(out) / "pred" / slug(name)).string() : pred_dirs[m - models.size()]);
   }
   fs::create_directories(out);
+  std::vector<int> model_row;
+  for (size_t r = 0, m = 0; r < methods.size() && m < models.size(); ++r)
+    if (int(r) != base_row[m] && int(r) != base_fine_row[m]) model_row.push_back(int(r)), ++m;
 
   // Predictions of each model, written to OUT/pred/<method> first.
   for (size_t m = 0; m < models.size(); ++m) {
@@ -210,8 +229,12 @@ int run_evaluate(int argc, char** argv) {
     o.coarse_to_fine = !dense;
     o.use_fine = !no_fine;
     o.use_normals = !no_normals;
-    const std::string& pred_dir = dirs[m];
+    o.stage_meshes = base_row[m] >= 0;
+    const std::string& method = methods[model_row[m]];
+    const std::string& pred_dir = dirs[model_row[m]];
     fs::create_directories(pred_dir);
+    for (int row : {base_row[m], base_fine_row[m]})
+      if (row >= 0) fs::create_directories(dirs[row]);
     const int size = rec.input_resolution();
     // The normal nets against the sample's ground-truth maps (face region).
     std::string normals_csv = "id,front_deg,back_deg\n";
@@ -250,19 +273,26 @@ int run_evaluate(int argc, char** argv) {
         }
         if (r.mesh.num_faces() == 0) throw Error("no surface found");
         rafare::geometry::write_mesh(target, r.mesh);
-        std::printf("%s: reconstructed %s (%zu/%zu) in %.2f s\n", methods[m].c_str(), c.id.c_str(), i + 1,
+        for (auto [row, mesh] : {std::pair{base_row[m], &r.base_mesh}, std::pair{base_fine_row[m], &r.base_fine_mesh}}) {
+          const std::string file = row >= 0 ? (fs::path(dirs[row]) / (c.id + ".obj")).string() : "";
+          if (row >= 0) fs::remove(file);
+          if (row >= 0 && mesh->num_faces() > 0) rafare::geometry::write_mesh(file, *mesh);
+        }
+        std::printf("%s: reconstructed %s (%zu/%zu) in %.2f s\n", method.c_str(), c.id.c_str(), i + 1,
                     suite.cases.size(), r.timing.total);
       } catch (const Error& e) {
         fs::remove(target);  // a stale mesh of an earlier run must not be evaluated
-        std::fprintf(stderr, "rafare evaluate: %s: %s: reconstruction failed: %s\n", methods[m].c_str(),
+        for (int row : {base_row[m], base_fine_row[m]})
+          if (row >= 0) fs::remove(fs::path(dirs[row]) / (c.id + ".obj"));
+        std::fprintf(stderr, "rafare evaluate: %s: %s: reconstruction failed: %s\n", method.c_str(),
                      c.id.c_str(), e.what());
       }
     }
     if (normals_n > 0) {
-      const std::string file = (fs::path(out) / ("normals_" + slug(methods[m]) + ".csv")).string();
+      const std::string file = (fs::path(out) / ("normals_" + slug(method) + ".csv")).string();
       rafare::write_file_atomically(file, normals_csv);
       std::printf("%s: normal nets' mean angle on the face region: front %.2f deg, back %.2f deg (%d images) -> %s\n",
-                  methods[m].c_str(), front_sum / normals_n, back_sum / normals_n, normals_n, file.c_str());
+                  method.c_str(), front_sum / normals_n, back_sum / normals_n, normals_n, file.c_str());
     }
 #else
     throw Error("--model needs a build with LibTorch (RAFARE_WITH_TORCH); give --pred instead");

@@ -348,34 +348,47 @@ Reconstruction Reconstructor::reconstruct(const cv::Mat& image, const cv::Mat& p
   if (m.fine) m.fine->clear_features();
   out.timing.queries = since(t);
 
+  // The released clean-ups (background columns outside, the border) on a
+  // grid tensor, then marching cubes and the largest component.
+  auto cleaned_grid = [&](const at::Tensor& values) {
+    const at::Tensor v = values.contiguous();
+    geometry::Grid g(R, 0.f);
+    std::copy(v.data_ptr<float>(), v.data_ptr<float>() + v.numel(), g.values.begin());
+    for (int i = 0; i < R; ++i)
+      for (int j = 0; j < R; ++j) {
+        const bool column_off = !keep[size_t(i) * R + j];
+        const bool edge_ij = i < o.border || j < o.border || i >= R - o.border || j >= R - o.border;
+        for (int kk = 0; kk < R; ++kk) {
+          float& x = g.at(i, j, kk);
+          if (column_off) x = 1.f;
+          else if (edge_ij || kk < o.border || kk >= R - o.border) x = o.border_value;
+        }
+      }
+    return g;
+  };
+  auto mesh_of = [&](const geometry::Grid& g) {
+    geometry::TriangleMesh mesh = geometry::marching_cubes(g, 0.f);
+    if (o.largest_component && mesh.num_faces() > 0) mesh = geometry::largest_connected_component(mesh);
+    return mesh;
+  };
+
   // 3. Composition.
   t = Clock::now();
   at::Tensor sdf = grid_tensor(base.grid);
+  if (o.stage_meshes && (out.used_fine || out.used_normals)) out.base_mesh = mesh_of(cleaned_grid(sdf));
   if (out.used_fine) sdf = models::compose(sdf, grid_tensor(fine_grid), m.model.hierarchy);
+  if (o.stage_meshes && out.used_fine && out.used_normals) out.base_fine_mesh = mesh_of(cleaned_grid(sdf));
   out.timing.compose = since(t);
 
   // 4. Carving and clean-up.
   t = Clock::now();
   if (out.used_normals) sdf = carving->forward(sdf, normal_front, normal_back, normal_mask);
-  sdf = sdf.contiguous();
-  geometry::Grid grid(R, 0.f);
-  std::copy(sdf.data_ptr<float>(), sdf.data_ptr<float>() + sdf.numel(), grid.values.begin());
-  for (int i = 0; i < R; ++i)
-    for (int j = 0; j < R; ++j) {
-      const bool column_off = !keep[size_t(i) * R + j];
-      const bool edge_ij = i < o.border || j < o.border || i >= R - o.border || j >= R - o.border;
-      for (int kk = 0; kk < R; ++kk) {
-        float& v = grid.at(i, j, kk);
-        if (column_off) v = 1.f;
-        else if (edge_ij || kk < o.border || kk >= R - o.border) v = o.border_value;
-      }
-    }
+  geometry::Grid grid = cleaned_grid(sdf);
   out.timing.carving = since(t);
 
   // 5. Mesh.
   t = Clock::now();
-  out.mesh = geometry::marching_cubes(grid, 0.f);
-  if (o.largest_component && out.mesh.num_faces() > 0) out.mesh = geometry::largest_connected_component(out.mesh);
+  out.mesh = mesh_of(grid);
   out.timing.meshing = since(t);
   if (o.keep_grid) out.sdf = std::move(grid);
   out.timing.total = since(t_start);

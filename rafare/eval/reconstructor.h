@@ -61,6 +61,11 @@ struct ReconstructOptions {
   float border_value = 0.04f;
   bool largest_component = true;
   bool keep_grid = false;     // also return the final SDF grid
+  // Also mesh the earlier levels from the same queries (Reconstruction::
+  // stage_meshes): f_base alone, and f_base + f_fine when carving follows.
+  // The base grid is exact around its own surface, so each equals what
+  // --no-fine / --no-normals reconstruct.
+  bool stage_meshes = false;
   // Given front and back normal maps, float [1, 3, S, S] in [-1, 1] (the
   // loader's decoding, data/pair_dataset.h decode_normal_map): carved with
   // instead of the normal nets' (which the bundle then need not have), e.g.
@@ -85,6 +90,10 @@ struct Reconstruction {
   int64_t dense_queries = 0;    // what the dense evaluation sends to the same nets (R^3 per net)
   bool used_fine = false, used_normals = false;
   geometry::Grid sdf;           // the final grid when keep_grid
+  // stage_meshes: f_base's mesh when a later level was used, f_base +
+  // f_fine's when used_fine and used_normals (otherwise empty: `mesh` is
+  // that level).
+  geometry::TriangleMesh base_mesh, base_fine_mesh;
   // The normal maps carved with when used_normals, [1, 3, S, S] float CPU
   // (the nets' at model.normals.resolution, or the given ones), and the face
   // mask at that size [1, 1, S, S].

@@ -142,6 +142,46 @@ TEST(Reconstructor, LevelsQueriesAndTimings) {
   EXPECT_EQ(rec.reconstruct(rgb, lab, o).sdf.values, r.sdf.values);
 }
 
+// The earlier levels' meshes from one reconstruction are what switching the
+// later levels off gives (dense: every node exact, so identical meshes).
+TEST(Reconstructor, StageMeshesAreTheLevelsSwitchedOff) {
+  Fixture& f = fixture();
+  re::Reconstructor rec(f.bundle);
+  const cv::Mat image = cv::imread(f.image, cv::IMREAD_COLOR), parsing = cv::imread(f.parsing, cv::IMREAD_UNCHANGED);
+  re::ReconstructOptions o;
+  o.resolution = 48;
+  o.coarse_to_fine = false;
+  o.stage_meshes = true;
+  const re::Reconstruction all = rec.reconstruct(image, parsing, o);
+  o.stage_meshes = false;
+  o.use_normals = false;
+  const re::Reconstruction base_fine = rec.reconstruct(image, parsing, o);
+  o.use_fine = false;
+  const re::Reconstruction base = rec.reconstruct(image, parsing, o);
+  ASSERT_GT(base.mesh.num_faces(), 0u);
+  EXPECT_EQ(all.base_mesh.vertices, base.mesh.vertices);
+  EXPECT_EQ(all.base_mesh.faces, base.mesh.faces);
+  EXPECT_EQ(all.base_fine_mesh.vertices, base_fine.mesh.vertices);
+  EXPECT_EQ(all.base_fine_mesh.faces, base_fine.mesh.faces);
+  EXPECT_TRUE(base.base_mesh.vertices.empty() && base_fine.base_fine_mesh.vertices.empty());
+}
+
+// evaluate --stages: rows for f_base and f_base + f_fine beside the full model.
+TEST(ReconstructCli, EvaluateStagesAddsARowPerLevel) {
+  Fixture& f = fixture();
+  int status = 0;
+  const std::string out_dir = f.dir.path("eval_stages");
+  const std::string out = run_command(rafare_bin() + " evaluate --dataset " + f.dataset + " --split test --model " +
+                                          f.bundle + " --stages --resolution 32 --no-heatmaps --no-renders --out " +
+                                          out_dir,
+                                      &status);
+  ASSERT_EQ(status, 0) << out;
+  const std::string csv = rafare::read_file(out_dir + "/summary.csv");
+  for (const char* row : {"\nrafare f_base,", "\nrafare f_base + f_fine,", "\nrafare,", "\nmean shape,"})
+    EXPECT_NE(csv.find(row), std::string::npos) << row << "\n" << csv;
+  EXPECT_TRUE(fs::is_directory(out_dir + "/pred/" + "rafare_f_base"));
+}
+
 TEST(Reconstructor, BadBundleAndInputAreErrors) {
   Fixture& f = fixture();
   expect_mentions(error_of([&] { re::Reconstructor("/nonexistent/bundle"); }), {"/nonexistent/bundle"});

@@ -3,6 +3,7 @@
 // datasets/hosts/astronaut.pts.
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
