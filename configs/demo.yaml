@@ -1,18 +1,52 @@
-# The demo's model (./tools/demo.sh): configs/quick.yaml with a wider f_base
-# trained longer, with two LR drops. On the embedded data (128 training
-# samples read at 256 px) this took the test CD of f_base from 4.23 mm
-# (quick.yaml) to 2.66 mm at 3000 iterations; see README "The demo's numbers".
+# The demo's model (./tools/demo.sh): configs/quick.yaml with a deeper,
+# wider f_base trained longer on the 480-sample embedded dataset (384 training
+# images). What each difference bought is measured in README "The demo's
+# numbers" and experiments/ablation/RESULTS.md.
 _base_: quick.yaml
+
+data:
+  # decoded samples stay in memory after the first epoch (384 x ~1.7 MiB)
+  cache_mb: 1024
 
 model:
   base:
+    # a deeper hourglass (4 instead of 2): CD 2.99 -> 2.62 mm at 2000 iterations
+    hg_depth: 4
+    # the 256 px input halved, without the stem's second halving: the same
+    # 64 x 64 feature map from a cheaper stem (3.9 against 3.2 it/s, CD 2.56)
+    input_downsample: 2
+    down: "none"
     stem_channels: 32
     mid_channels: 64
     features: 64
     mlp: [128, 96, 64, 32]
+  normals:
+    # L1 alone, no discriminators (see train.normals)
+    gan: false
 
 train:
   base:
-    max_iters: 5000
-    # epochs (32 iterations each with 128 samples): iterations 2880 and 4480
-    lr_steps: [90, 140]
+    max_iters: 8000
+    # L1 on a truncated SDF (DeepSDF): the far field only has to stay on its side
+    loss: "l1"
+    truncation: 0.04
+    # points only where the reconstruction looks (the face columns), plus a
+    # tenth uniform in the cube with their SDF clamped to the truncation, so
+    # that coarse to fine can prove empty cells
+    face_columns: true
+    uniform_fraction: 0.1
+    uniform_clamp: 0.04
+    # epochs of 96 iterations: iterations 5760 and 7296
+    lr_steps: [60, 76]
+  fine:
+    # L1, 1000 iterations: MNE 0.068 -> 0.063 over f_base on another seed's faces
+    max_iters: 1000
+    loss: "l1"
+  normals:
+    # L1 alone (no discriminators) for 7 epochs with pix2pixHD's linear decay
+    # over the last 4: 13.6 degrees at 1800 iterations against 20.0 with the
+    # GAN at quick.yaml's 600
+    max_iters: 0
+    epochs: 7
+    niter: 3
+    niter_decay: 4

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The ablation experiment of the paper's Table 4 on the embedded data, at a
 # size that finishes within an hour on 2 cores: generate the ablation dataset
-# (once; the demo's datasets/embedded, 160 samples), train the four rows of configs/ablations/embedded/ (PIFu occupancy,
+# (once; the demo's datasets/embedded, 480 samples), train the four rows of configs/ablations/embedded/ (PIFu occupancy,
 # f_base, f_base + f_fine, f_base + f_fine + f_norm) into experiments/ablation/,
 # export their bundles, evaluate them and the mean-shape baseline on the test
 # split with the FaceScape protocol, and write experiments/ablation/RESULTS.md.
@@ -15,7 +15,7 @@ cd "$(dirname "$0")/.."
 bin=build/bin/rafare
 out=experiments/ablation
 data="${RAFARE_ABLATION_DATA:-datasets/embedded}"
-count="${RAFARE_ABLATION_COUNT:-160}"
+count="${RAFARE_ABLATION_COUNT:-480}"
 mkdir -p "$out"
 start=$(date +%s)
 if [ -f "$data/dataset.yaml" ] && grep -q "^count: $count$" "$data/dataset.yaml" &&
@@ -66,6 +66,7 @@ cd_mean=$(all "mean shape" 1)
   echo "Dataset: \`$data\` ($count samples at 512 px, $(grep '^splits' "$data/dataset.yaml" | sed 's/splits: //'))."
   echo "Rows: configs/ablations/embedded/*.yaml (configs/quick.yaml plus the row's difference); evaluation:"
   echo "\`rafare evaluate\` (FaceScape-wild protocol, ground-truth parsing as input, mean-shape baseline)."
+  echo "The demo recipe's experiments and the diagnostics of issue 11: [diagnostics.md](diagnostics.md)."
   echo
   cat "$out/eval/summary.md"
   echo

@@ -2,12 +2,12 @@
 # The main job on the embedded data: set up and build (when needed), generate
 # the embedded procedural pseudo-pair dataset in datasets/embedded (once; it is
 # deterministic for its seed), print its summary, load it through the training
-# loader, train configs/demo.yaml (quick.yaml with a wider, longer f_base;
-# base -> fine -> normals, about 32 minutes on 2 cores) into experiments/demo,
-# export its deployment bundle, then
-# reconstruct and evaluate the test split (FaceScape protocol) beside the
-# mean-shape baseline.
-#   tools/demo.sh            # 160 samples at 512 px
+# loader, train configs/demo.yaml (quick.yaml with a deeper, wider, longer
+# f_base; base -> fine -> normals, about 35 minutes on 2 cores) into
+# experiments/demo, export its deployment bundle, then reconstruct and
+# evaluate the test split (FaceScape protocol) level by level (f_base,
+# f_base + f_fine, all three) beside the mean-shape baseline.
+#   tools/demo.sh            # 480 samples at 512 px
 #   RAFARE_DEMO_COUNT=8 tools/demo.sh
 #   RAFARE_DEMO_TRAIN=0 tools/demo.sh   # data only
 set -euo pipefail
@@ -16,7 +16,7 @@ cd "$(dirname "$0")/.."
 
 bin=build/bin/rafare
 out=datasets/embedded
-count="${RAFARE_DEMO_COUNT:-160}"
+count="${RAFARE_DEMO_COUNT:-480}"
 if [ -f "$out/dataset.yaml" ] && grep -q "^count: $count$" "$out/dataset.yaml" &&
    grep -q "^generator_version: 3$" "$out/dataset.yaml"; then
   echo "demo: $out already holds the embedded dataset ($count samples)"
@@ -49,12 +49,15 @@ echo "$stamp" > "$run/DONE"
 "$bin" export --checkpoint "$run/checkpoints/last" --out "$run/bundle"
 echo "demo: trained model in $run (logs/, tb/, meshes/, checkpoints/), deployment bundle in $run/bundle"
 
-# Image -> mesh for every test image, then the FaceScape protocol beside the mean shape.
-"$bin" evaluate --dataset "$out" --split test --model "$run/bundle" --out "$run/eval"
-awk -F, 'NR > 1 { cd[$1] = $(NF - 3) } END {
+# Image -> mesh for every test image (one reconstruction per image gives the
+# three levels' meshes), then the FaceScape protocol beside the mean shape.
+"$bin" evaluate --dataset "$out" --split test --model "$run/bundle" --stages --out "$run/eval"
+awk -F, 'NR > 1 { cd[$1] = $(NF - 3); mne[$1] = $(NF - 2) } END {
   m = cd["rafare"]; b = cd["mean shape"]
-  if (m == "-" || b == "-") print "demo: a row has no successful image"
-  else printf "demo: CD %s mm against the mean-shape baseline'"'"'s %s mm: %s\n", m, b,
-              (m + 0 < b + 0) ? "the model beats pose alone" : "the model does NOT beat pose alone"
+  if (m == "-" || b == "-") { print "demo: a row has no successful image"; exit }
+  printf "demo: by level, CD / MNE: f_base %s mm / %s rad, + f_fine %s / %s, + f_norm %s / %s\n",
+         cd["rafare f_base"], mne["rafare f_base"], cd["rafare f_base + f_fine"], mne["rafare f_base + f_fine"], m, mne["rafare"]
+  printf "demo: CD %s mm against the mean-shape baseline'"'"'s %s mm (%.2fx): %s\n", m, b, m / b,
+         (m + 0 < b + 0) ? "the model beats pose alone" : "the model does NOT beat pose alone"
 }' "$run/eval/summary.csv"
 echo "demo: evaluation in $run/eval (results.csv, summary.md/.tex, heatmaps/, renders/)"
