@@ -44,9 +44,8 @@ train:
     loss: "l1"
   normals:
     # L1 alone (no discriminators) for 7 epochs with pix2pixHD's linear decay
-    # over the last 4: 13.6 degrees at 1800 iterations against 20.0 with the
-    # GAN at quick.yaml's 600
+    # over the last 4 (quick.yaml's niter: 3 epochs first): 11.2 degrees on
+    # the val split, against 20.0 with the GAN at quick.yaml's 600 iterations
     max_iters: 0
     epochs: 7
-    niter: 3
     niter_decay: 4

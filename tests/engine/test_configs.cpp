@@ -92,7 +92,7 @@ TEST(Configs, DemoIsQuickWithADeeperWiderLongerTruncatedBase) {
                                    "train.base.truncation", "train.base.face_columns", "train.base.uniform_fraction",
                                    "train.base.uniform_clamp", "train.base.lr_steps", "model.normals.gan",
                                    "train.fine.max_iters", "train.fine.loss", "train.normals.max_iters",
-                                   "train.normals.epochs", "train.normals.niter", "train.normals.niter_decay"}));
+                                   "train.normals.epochs", "train.normals.niter_decay"}));
   EXPECT_EQ(resolve_work_dir(load("demo.yaml")), "experiments/demo");
 }
 
