@@ -35,5 +35,7 @@ if(RAFARE_WITH_TORCH)
   rafare_tests(models rafare_models)
   rafare_tests(engine rafare_engine)
   rafare_tests(eval rafare_eval)
+  rafare_tests(dist rafare_engine)
+  add_dependencies(test_dist_distributed_training train)  # runs the built `train`
   add_dependencies(test_eval_reconstructor rafare)  # runs the built `rafare reconstruct`
 endif()

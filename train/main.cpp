@@ -1,19 +1,30 @@
 // train --config configs/base.yaml [--work-dir D] [--resume [CKPT]] [--load-from CKPT] [key.path=value ...]
+//       [--nproc-per-node N [--nnodes M --node-rank K --master-addr HOST --master-port P]] [--threads T]
 //
 // Trains the stages a config enables (base -> fine -> normals) into a work dir
 // (default experiments/<config name>/): config.yaml (resolved), checkpoints/,
 // logs/ (train.log, metrics.jsonl), tb/ (TensorBoard events), meshes/
 // (validation reconstructions). Only main catches.
+//
+// Distributed (docs/distributed.md): with --nproc-per-node this process is a
+// launcher that starts N workers of this same command; a worker (or a process
+// under torchrun or srun) reads its rank from the environment
+// (rafare/dist/dist_env.h) and joins the others through c10d. Rank 0 alone
+// writes the work dir.
 #include <ATen/Parallel.h>
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
 #include <filesystem>
+#include <thread>
 
 #include "rafare/core/config.h"
 #include "rafare/core/error.h"
 #include "rafare/core/rafare_schema.h"
 #include "rafare/core/threads.h"
+#include "rafare/dist/dist_env.h"
+#include "rafare/dist/dist_group.h"
+#include "rafare/dist/launcher.h"
 #include "rafare/engine/checkpoint.h"
 #include "rafare/engine/rafare_trainer.h"
 
@@ -21,12 +32,25 @@ int main(int argc, char** argv) {
   std::string config_path, work_dir, load_from, resume_path;
   bool resume = false;
   std::vector<std::string> overrides;
+  rafare::dist::LaunchOptions launch;
+  int threads_flag = 0;
   CLI::App app{"Train the RAFaRe hierarchical SDF (stages base -> fine -> normals)", "train"};
   app.add_option("--config", config_path, "config file (YAML, _base_ inheritance)")->required();
   app.add_option("--work-dir", work_dir, "run folder (default: train.work_dir or experiments/<config name>)");
   auto* r = app.add_option("--resume", resume_path, "continue from a checkpoint (default: <work dir>/checkpoints/last)")
                 ->expected(0, 1);
   app.add_option("--load-from", load_from, "initialise weights from a checkpoint (fine-tuning; no optimizer state)");
+  auto* nproc = app.add_option("--nproc-per-node", launch.nproc_per_node,
+                               "start N worker processes on this machine (a launcher, as torchrun)")
+                    ->check(CLI::Range(1, 1024));
+  app.add_option("--nnodes", launch.nnodes, "machines of the run (with --nproc-per-node)")->check(CLI::Range(1, 65536));
+  app.add_option("--node-rank", launch.node_rank, "this machine's index, 0 .. nnodes-1 (with --nproc-per-node)");
+  app.add_option("--master-addr", launch.master_addr, "host of rank 0 (with --nproc-per-node; default 127.0.0.1)");
+  app.add_option("--master-port", launch.master_port, "port of rank 0's rendezvous store (default 29500)")
+      ->check(CLI::Range(1, 65535));
+  app.add_option("--threads", threads_flag,
+                 "CPU threads of each process (default: runtime.threads, else the cores / processes on this machine)")
+      ->check(CLI::Range(1, 4096));
   app.add_option("overrides", overrides, "key.path=value overrides, applied last");
   try {
     app.parse(argc, argv);
@@ -34,33 +58,82 @@ int main(int argc, char** argv) {
     return app.exit(e);
   }
   resume = r->count() > 0;
+  if (!work_dir.empty()) overrides.push_back("train.work_dir=" + work_dir);
+
+  rafare::dist::DistEnv env;
+  std::string who = "train";
   try {
-    if (!work_dir.empty()) overrides.push_back("train.work_dir=" + work_dir);
+    if (nproc->count() > 0) {
+      if (std::getenv("RANK") || std::getenv("SLURM_PROCID"))
+        throw rafare::Error("--nproc-per-node is given, but this process already has a rank (RANK or SLURM_PROCID "
+                            "is set): use either the built-in launcher or torchrun / srun, not both");
+      // Check the config before starting anyone, and give the workers time to
+      // name a lost peer before they are stopped.
+      const rafare::Config config = rafare::load_config(config_path, overrides, rafare::rafare_schema());
+      launch.grace = std::chrono::milliseconds(1000 * (config.get_int("train.dist_timeout") + 10));
+      std::vector<std::string> args(argv, argv + argc);
+      return rafare::dist::launch_local_workers(rafare::dist::strip_launcher_options(args), launch);
+    }
+    env = rafare::dist::dist_env_from_environment();
+    if (env.distributed()) who = "train [rank " + std::to_string(env.rank) + "]";
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "train: error: %s\n", e.what());
+    return 1;
+  }
+
+  try {
     const rafare::Config config = rafare::load_config(config_path, overrides, rafare::rafare_schema());
-    const int threads = rafare::set_thread_count(static_cast<int>(config.get_int("runtime.threads")));
+    int threads = threads_flag > 0 ? threads_flag : static_cast<int>(config.get_int("runtime.threads"));
+    if (threads == 0 && env.local_world_size > 1 && !std::getenv("RAFARE_THREADS"))
+      threads = std::max(1, static_cast<int>(std::thread::hardware_concurrency()) / env.local_world_size);
+    threads = rafare::set_thread_count(threads);
     at::set_num_threads(threads);
-    rafare::RafareTrainer trainer(config);
+
+    rafare::RafareTrainerExtras extras;
+    if (env.distributed()) {
+      rafare::dist::DistGroupOptions o;
+      o.timeout = std::chrono::milliseconds(1000 * config.get_int("train.dist_timeout"));
+      o.backend = config.get_string("train.dist_backend");
+      o.device = config.get_string("runtime.device");
+      if (o.device == "cuda") o.device = "cuda:" + std::to_string(env.local_rank);
+      extras.dist = rafare::dist::DistGroup::connect(env, o);
+    }
+    const bool writer = env.rank == 0;
+    rafare::RafareTrainer trainer(config, extras);
     const std::string dir = trainer.options().work_dir;
-    std::filesystem::create_directories(dir);
-    config.save((std::filesystem::path(dir) / "config.yaml").string());
-    std::fprintf(stderr, "train: %s -> %s (%d threads, device %s)\n", config_path.c_str(), dir.c_str(), threads,
-                 trainer.device().str().c_str());
+    if (writer) {
+      std::filesystem::create_directories(dir);
+      config.save((std::filesystem::path(dir) / "config.yaml").string());
+      std::fprintf(stderr, "train: %s -> %s (%d threads, device %s%s)\n", config_path.c_str(), dir.c_str(), threads,
+                   trainer.device().str().c_str(),
+                   env.distributed() ? (", " + std::to_string(env.world_size) + " processes, " +
+                                        extras.dist->backend() + ", " + env.source)
+                                           .c_str()
+                                     : "");
+    }
     if (!load_from.empty()) {
       const auto report = rafare::load_weights_only(load_from, trainer.checkpoint_modules());
-      std::fprintf(stderr, "train: loaded %zu tensors from %s; missing %zu, unexpected %zu\n", report.loaded.size(),
-                   load_from.c_str(), report.missing.size(), report.unexpected.size());
-      for (const auto& k : report.missing) std::fprintf(stderr, "  missing: %s\n", k.c_str());
-      for (const auto& k : report.unexpected) std::fprintf(stderr, "  unexpected: %s\n", k.c_str());
+      if (writer) {
+        std::fprintf(stderr, "train: loaded %zu tensors from %s; missing %zu, unexpected %zu\n", report.loaded.size(),
+                     load_from.c_str(), report.missing.size(), report.unexpected.size());
+        for (const auto& k : report.missing) std::fprintf(stderr, "  missing: %s\n", k.c_str());
+        for (const auto& k : report.unexpected) std::fprintf(stderr, "  unexpected: %s\n", k.c_str());
+      }
     }
     if (resume) {
       const std::string from = trainer.resume(resume_path.empty() ? "last" : resume_path);
-      std::fprintf(stderr, "train: resuming from %s\n", from.c_str());
+      if (writer) std::fprintf(stderr, "train: resuming from %s\n", from.c_str());
     }
     trainer.train();
-    std::fprintf(stderr, "train: done; checkpoints in %s/checkpoints\n", dir.c_str());
+    if (extras.dist) extras.dist->finish();
+    if (writer) std::fprintf(stderr, "train: done; checkpoints in %s/checkpoints\n", dir.c_str());
     return 0;
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "train: error: %s\n", e.what());
+    std::fprintf(stderr, "%s: error: %s\n", who.c_str(), e.what());
+    std::fflush(stderr);
+    // A failed rank leaves at once: its peers see it gone and name it, and no
+    // destructor waits on a collective that will never complete.
+    if (env.distributed()) std::_Exit(1);
     return 1;
   }
 }

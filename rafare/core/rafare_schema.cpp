@@ -16,7 +16,10 @@ void declare_runtime_keys(Schema& s) {
       .add_string_matching("runtime.device", "cpu", "device to train/run on: cpu, cuda (device 0) or cuda:N",
                            "cpu|cuda(:[0-9]+)?", "cpu, cuda or cuda:N (N a device index)")
       .add_bool("runtime.deterministic", false,
-                "use deterministic kernels only (reproducible, slower)");
+                "use deterministic kernels only (reproducible, slower)")
+      .add_string("runtime.dtype", "float32",
+                  "training precision: float32, or float64 for numerical checks (parity across world sizes)",
+                  {"float32", "float64"});
 }
 
 void declare_data_keys(Schema& s) {
@@ -136,7 +139,11 @@ void declare_train_keys(Schema& s) {
       .add_int("train.log_period", 20, "log losses (text, metrics.jsonl, TensorBoard) every N iterations",
                Range::at_least(1))
       .add_int("train.val_period", 1000, "validate every N iterations (and at each stage end); 0 = stage ends only",
-               Range::at_least(0));
+               Range::at_least(0))
+      .add_int("train.dist_timeout", 60, "distributed runs: seconds for the rendezvous, each collective and a "
+                                         "lost rank to be noticed", Range::at_least(1))
+      .add_string("train.dist_backend", "auto", "distributed runs: c10d backend (auto = nccl on cuda where built, "
+                                                "else gloo)", {"auto", "gloo", "nccl"});
   // FACTS.md: RMSprop 1e-3, warm-up 1e-4 -> 1e-3 over the first epoch, x0.1 at
   // epoch 10, 30 epochs; batch 12 (base) and 24 (fine); pix2pixHD: Adam 2e-4,
   // betas (0.5, 0.999), constant then linear decay (its defaults: 100 + 100

@@ -65,8 +65,11 @@ PairBatch collate(const std::vector<PairSample>& samples) {
 // ---- SeededShuffleSampler --------------------------------------------------
 
 SeededShuffleSampler::SeededShuffleSampler(size_t size, bool shuffle, uint64_t seed,
-                                           std::function<int64_t()> epoch)
-    : size_(size), shuffle_(shuffle), seed_(seed), epoch_fn_(std::move(epoch)) {
+                                           std::function<int64_t()> epoch, LoaderShard shard)
+    : size_(size), shuffle_(shuffle), seed_(seed), epoch_fn_(std::move(epoch)), shard_(shard) {
+  if (shard_.world < 1 || shard_.rank >= shard_.world)
+    throw Error("SeededShuffleSampler: rank " + std::to_string(shard_.rank) + " of world " +
+                std::to_string(shard_.world) + ", expected 0 <= rank < world");
   reset();
 }
 
@@ -90,6 +93,17 @@ void SeededShuffleSampler::reset(torch::optional<size_t> new_size) {
 
 torch::optional<std::vector<size_t>> SeededShuffleSampler::next(size_t batch_size) {
   if (position_ >= order_.size()) return torch::nullopt;
+  if (shard_.world > 1) {
+    const size_t global = batch_size * shard_.world;
+    if (position_ + global > order_.size()) {
+      position_ = order_.size();
+      return torch::nullopt;
+    }
+    const size_t begin = position_ + shard_.rank * batch_size;
+    std::vector<size_t> out(order_.begin() + begin, order_.begin() + begin + batch_size);
+    position_ += global;
+    return out;
+  }
   const size_t end = std::min(order_.size(), position_ + batch_size);
   std::vector<size_t> out(order_.begin() + position_, order_.begin() + end);
   position_ = end;
@@ -160,16 +174,19 @@ std::optional<PairBatch> PairDataLoader::next() {
 }
 
 PairDataLoader make_data_loader(const PairDataset& dataset, size_t batch_size, size_t num_workers,
-                                bool shuffle, uint64_t seed, bool drop_last) {
+                                bool shuffle, uint64_t seed, bool drop_last, LoaderShard shard) {
   if (batch_size < 1) throw Error("make_data_loader: batch_size is 0, expected >= 1");
+  if (shard.world > 1 && !drop_last)
+    throw Error("make_data_loader: a shard of world " + std::to_string(shard.world) + " needs drop_last");
   if (num_workers > 0) cv::setNumThreads(1);
   const size_t n = *dataset.size();
-  SeededShuffleSampler sampler(n, shuffle, seed, [ds = dataset] { return ds.epoch(); });
+  SeededShuffleSampler sampler(n, shuffle, seed, [ds = dataset] { return ds.epoch(); }, shard);
   auto options = torch::data::DataLoaderOptions().batch_size(batch_size).workers(num_workers).drop_last(drop_last);
   PairDataset copy = dataset;  // map() is non-const; copies share state
   auto loader = std::make_unique<PairDataLoader::Loader>(copy.map(PairCollate()), std::move(sampler),
                                                          std::move(options));
-  const size_t batches = drop_last ? n / batch_size : (n + batch_size - 1) / batch_size;
+  const size_t global = batch_size * shard.world;
+  const size_t batches = drop_last ? n / global : (n + batch_size - 1) / batch_size;
   return PairDataLoader(dataset, std::move(loader), batches);
 }
 

@@ -53,12 +53,23 @@ struct PairCollate : torch::data::transforms::BatchTransform<std::vector<PairSam
   PairBatch apply_batch(std::vector<PairSample> samples) override { return collate(samples); }
 };
 
+// One rank's part of a distributed run's data: global batch k of an epoch is
+// order[k * B, (k + 1) * B) with B = batch * world, and rank r takes its r-th
+// slice of `batch` items. The order depends on (seed, epoch) only, so the
+// items of a global step are the same at any world size.
+struct LoaderShard {
+  size_t rank = 0;
+  size_t world = 1;
+};
+
 // Visits 0..size-1 once per epoch: in order, or shuffled by a generator seeded
 // with (seed, epoch) where `epoch` is read at every reset() (the loader resets
-// at the start of each epoch).
+// at the start of each epoch). With a shard of world > 1, next(batch) gives
+// the rank's slice of the next global batch and stops before a short one.
 class SeededShuffleSampler : public torch::data::samplers::Sampler<> {
  public:
-  SeededShuffleSampler(size_t size, bool shuffle, uint64_t seed, std::function<int64_t()> epoch);
+  SeededShuffleSampler(size_t size, bool shuffle, uint64_t seed, std::function<int64_t()> epoch,
+                       LoaderShard shard = {});
 
   void reset(torch::optional<size_t> new_size = torch::nullopt) override;
   torch::optional<std::vector<size_t>> next(size_t batch_size) override;
@@ -75,6 +86,7 @@ class SeededShuffleSampler : public torch::data::samplers::Sampler<> {
   bool shuffle_;
   uint64_t seed_;
   std::function<int64_t()> epoch_fn_;
+  LoaderShard shard_;
   int64_t epoch_ = 0;
   std::vector<size_t> order_;
   size_t position_ = 0;
@@ -111,11 +123,12 @@ class PairDataLoader {
   bool started_ = false;
 };
 
-// batch_size >= 1; num_workers 0 loads on the calling thread. With workers it
-// also calls cv::setNumThreads(1) (process-wide) so that OpenCV inside the
-// worker threads does not start its own pools. drop_last drops a final short
-// batch.
+// batch_size >= 1 (per rank: a shard of world W takes batch_size of each
+// global batch of batch_size * W); num_workers 0 loads on the calling thread.
+// With workers it also calls cv::setNumThreads(1) (process-wide) so that
+// OpenCV inside the worker threads does not start its own pools. drop_last
+// drops a final short batch; a shard of world > 1 needs it (throws otherwise).
 PairDataLoader make_data_loader(const PairDataset& dataset, size_t batch_size, size_t num_workers,
-                                bool shuffle, uint64_t seed, bool drop_last = false);
+                                bool shuffle, uint64_t seed, bool drop_last = false, LoaderShard shard = {});
 
 }  // namespace rafare

@@ -4,11 +4,15 @@
 #include <torch/cuda.h>
 #include <torch/optim/optimizer.h>
 
+#include <cstdio>
 #include <filesystem>
 
 #include "rafare/core/config.h"
 #include "rafare/core/error.h"
+#include "rafare/core/version.h"
 #include "rafare/data/pair_dataset_config.h"
+#include "rafare/dist/dist_group.h"
+#include "rafare/engine/dist_sync_hook.h"
 #include "rafare/engine/hooks.h"
 #include "rafare/engine/model_bundle.h"
 #include "rafare/geometry/grid.h"
@@ -38,11 +42,11 @@ std::vector<at::Tensor> parameters_of(std::initializer_list<torch::nn::Module*> 
   return p;
 }
 
-PairBatch to_device(PairBatch b, const torch::Device& d) {
-  if (d.is_cpu()) return b;
+PairBatch to_device(PairBatch b, const torch::Device& d, at::ScalarType dtype) {
+  if (d.is_cpu() && dtype == at::kFloat) return b;
   for (at::Tensor* t : {&b.input, &b.image, &b.mask, &b.parsing, &b.points, &b.sdf, &b.sdf_box, &b.normal_front,
                         &b.normal_back, &b.calib})
-    *t = t->to(d);
+    *t = t->is_floating_point() ? t->to(d, dtype) : t->to(d);
   return b;
 }
 
@@ -70,6 +74,7 @@ RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
       train_(train_config_from(config)),
       extras_(extras),
       device_(parse_device(config.get_string("runtime.device"))),
+      dtype_(config.get_string("runtime.dtype") == "float64" ? at::kDouble : at::kFloat),
       work_dir_(resolve_work_dir(config)) {
   if (device_.is_cuda() && !torch::cuda::is_available())
     throw Error("runtime.device = '" + config.get_string("runtime.device") +
@@ -84,18 +89,18 @@ RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
     if (model_.type == "occupancy") {
       occupancy_ = models::OccupancyNet(model_.occupancy);
       nn::init_weights(*occupancy_, seed);
-      occupancy_->to(device_);
+      occupancy_->to(device_, dtype_);
     } else {
       base_ = models::BaseSdfNet(model_.base);
       nn::init_weights(*base_, seed);
-      base_->to(device_);
+      base_->to(device_, dtype_);
     }
   }
   if (enabled("fine")) {
     if (model_.type == "occupancy") throw Error("train.fine.enabled: the fine stage needs model.type = sdf");
     fine_ = models::FineSdfNet(model_.fine);
     nn::init_weights(*fine_, seed + 1);
-    fine_->to(device_);
+    fine_->to(device_, dtype_);
   }
   if (enabled("normals")) {
     normal_front_ = nn::LocalEnhancer(nn::LocalEnhancerOptions(model_.normal_net).seed(seed + 2));
@@ -103,8 +108,8 @@ RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
     if (model_.normals_gan) {
       disc_front_ = nn::MultiscaleDiscriminator(nn::MultiscaleDiscriminatorOptions(model_.discriminator).seed(seed + 4));
       disc_back_ = nn::MultiscaleDiscriminator(nn::MultiscaleDiscriminatorOptions(model_.discriminator).seed(seed + 5));
-      disc_front_->to(device_);
-      disc_back_->to(device_);
+      disc_front_->to(device_, dtype_);
+      disc_back_->to(device_, dtype_);
     }
     if (model_.lambda_vgg > 0) {
       vgg_ = nn::VGGLoss(nn::VGGLossOptions().enabled(true).lambda(model_.lambda_vgg));
@@ -115,14 +120,20 @@ RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
       } catch (const Error& e) {
         throw Error("model.normals.vgg_weights = '" + model_.vgg_weights + "': " + e.what());
       }
-      vgg_->to(device_);
+      vgg_->to(device_, dtype_);
     }
-    normal_front_->to(device_);
-    normal_back_->to(device_);
+    normal_front_->to(device_, dtype_);
+    normal_back_->to(device_, dtype_);
   }
 
   const auto workers = static_cast<size_t>(config.get_int("data.num_workers"));
+  const int world = extras_.dist ? extras_.dist->world_size() : 1;
+  const LoaderShard shard{static_cast<size_t>(extras_.dist ? extras_.dist->rank() : 0), static_cast<size_t>(world)};
   for (const StageConfig& sc : train_.stages) {
+    if (sc.batch_size % world != 0)
+      throw Error("train." + sc.name + ".batch_size = " + std::to_string(sc.batch_size) +
+                  " is the global batch and must divide by the world size " + std::to_string(world) +
+                  " (each rank takes batch_size / world)");
     auto d = std::make_unique<StageData>();
     d->config = sc;
     PairDatasetOptions o = pair_dataset_options_from_config(config, config.get_string("data.train_split"));
@@ -133,8 +144,8 @@ RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
         .surface_sigma(sc.surface_sigma)
         .face_columns(sc.face_columns);
     d->dataset = std::make_unique<PairDataset>(o);
-    d->loader = std::make_unique<PairDataLoader>(make_data_loader(*d->dataset, static_cast<size_t>(sc.batch_size),
-                                                                  workers, true, seed + 17, true));
+    d->loader = std::make_unique<PairDataLoader>(make_data_loader(
+        *d->dataset, static_cast<size_t>(sc.batch_size / world), workers, true, seed + 17, true, shard));
     const auto ipe = static_cast<int64_t>(std::max<size_t>(1, d->loader->batches_per_epoch()));
     Stage stage;
     stage.name = sc.name;
@@ -163,14 +174,67 @@ RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
   PairDatasetOptions vo = pair_dataset_options_from_config(config, config.get_string("data.val_split"));
   val_set_ = std::make_unique<PairDataset>(vo);
 
+  if (extras_.dist) check_ranks_agree(config);
+  const bool writer = !extras_.dist || extras_.dist->rank() == 0;
   if (extras_.hooks) {
     register_hook(std::make_shared<LRHook>());
-    register_hook(std::make_shared<LoggingHook>(train_.log_period));
-    register_hook(std::make_shared<TensorBoardHook>(train_.log_period));
-    if (extras_.progress) register_hook(std::make_shared<ProgressBarHook>(train_.log_period));
-    register_hook(std::make_shared<CheckpointHook>(train_.checkpoint_period));
-    register_hook(std::make_shared<ValidationHook>(train_.val_period));
+    if (writer) {
+      register_hook(std::make_shared<LoggingHook>(train_.log_period));
+      register_hook(std::make_shared<TensorBoardHook>(train_.log_period));
+      if (extras_.progress) register_hook(std::make_shared<ProgressBarHook>(train_.log_period));
+      register_hook(std::make_shared<CheckpointHook>(train_.checkpoint_period));
+      register_hook(std::make_shared<ValidationHook>(train_.val_period));
+    }
   }
+  if (extras_.dist)
+    register_hook(std::make_shared<DistSyncHook>(extras_.dist, train_.checkpoint_period, train_.val_period));
+}
+
+namespace {
+
+// FNV-1a, 64 bit: the same on every machine (std::hash need not be).
+std::string fingerprint(const std::string& s) {
+  uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
+  char buf[17];
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
+  return buf;
+}
+
+}  // namespace
+
+void RafareTrainer::check_ranks_agree(const Config& config) {
+  std::string ids;
+  const PairDataset& train_set = *data_.begin()->second->dataset;
+  for (const auto& id : train_set.ids()) ids += id + ",";
+  extras_.dist->check_same(
+      {{"config (hash of the resolved YAML)", fingerprint(options().config_yaml)},
+       {"training data (" + std::to_string(train_set.ids().size()) + " samples of " + config.get_string("data.root") +
+            ", hash of their ids)",
+        fingerprint(ids)},
+       {"code version (git revision at configure time)", git_revision()}},
+      "the start of training");
+}
+
+void RafareTrainer::sync_gradients(torch::optim::Optimizer& opt, const std::string& what) {
+  if (!extras_.dist) return;
+  std::vector<at::Tensor> grads;
+  for (auto& group : opt.param_groups())
+    for (auto& p : group.params())
+      if (p.grad().defined()) grads.push_back(p.grad());
+  extras_.dist->allreduce_mean(grads, what + " of stage '" + stage().name + "', iteration " +
+                                          std::to_string(stage_iter() + 1));
+}
+
+std::map<std::string, double> RafareTrainer::mean_losses(std::map<std::string, double> losses) {
+  if (!extras_.dist) return losses;
+  std::vector<double> v;
+  for (const auto& [k, x] : losses) v.push_back(x);
+  v = extras_.dist->allreduce_mean(v, "the loss allreduce of stage '" + stage().name + "', iteration " +
+                                          std::to_string(stage_iter() + 1));
+  size_t i = 0;
+  for (auto& [k, x] : losses) x = v[i++];
+  return losses;
 }
 
 RafareTrainer::~RafareTrainer() = default;
@@ -199,6 +263,17 @@ void RafareTrainer::begin_stage() {
   // A later stage starts from the earlier stages' weights (they live in the
   // same modules) and freezes them: f_fine's released target reads f_base.
   const std::string& name = stage().name;
+  if (extras_.dist) {
+    // Every rank starts the stage from rank 0's weights and buffers (whatever
+    // each loaded: a resume, --load-from, its own initialisation).
+    std::vector<at::Tensor> tensors;
+    for (auto& [module_name, m] : checkpoint_modules()) {
+      for (auto& p : m->parameters()) tensors.push_back(p.detach());
+      for (auto& b : m->buffers()) tensors.push_back(b);
+    }
+    torch::NoGradGuard no_grad;
+    extras_.dist->broadcast(tensors, "the weight broadcast at the start of stage '" + name + "'");
+  }
   if (base_net()) {
     const bool train_base = name == "base";
     base_net()->train(train_base);
@@ -222,15 +297,15 @@ PairBatch RafareTrainer::next_batch(StageData& d) {
   auto batch = d.loader->next();
   if (!batch) throw Error("internal: loader of stage '" + d.config.name + "' ran out at batch " + std::to_string(b));
   ++d.loader_pos;
-  return to_device(std::move(*batch), device_);
+  return to_device(std::move(*batch), device_, dtype_);
 }
 
 std::map<std::string, double> RafareTrainer::run_step() {
   StageData& d = *data_.at(stage().name);
   const PairBatch b = next_batch(d);
-  if (d.config.name == "base") return step_base(b);
-  if (d.config.name == "fine") return step_fine(b);
-  return step_normals(b);
+  if (d.config.name == "base") return mean_losses(step_base(b));
+  if (d.config.name == "fine") return mean_losses(step_fine(b));
+  return mean_losses(step_normals(b));
 }
 
 std::map<std::string, double> RafareTrainer::step_base(const PairBatch& b) {
@@ -246,6 +321,7 @@ std::map<std::string, double> RafareTrainer::step_base(const PairBatch& b) {
                              models::SdfLossOptions().kind(models::parse_sdf_loss(sc.loss)).truncation(sc.truncation));
   opt.zero_grad();
   loss.backward();
+  sync_gradients(opt, "the gradient allreduce");
   opt.step();
   return {{"loss", loss.item<double>()}};
 }
@@ -266,6 +342,7 @@ std::map<std::string, double> RafareTrainer::step_fine(const PairBatch& b) {
                                            models::SdfLossOptions().kind(models::parse_sdf_loss(sc.loss)));
   opt.zero_grad();
   loss.backward();
+  sync_gradients(opt, "the gradient allreduce");
   opt.step();
   return {{"loss", loss.item<double>()}};
 }
@@ -295,10 +372,18 @@ std::map<std::string, double> RafareTrainer::step_normals(const PairBatch& batch
     nn::MultiscaleDiscriminator& d;
     const at::Tensor& real;
   };
+  // Distributed: the masked L1 is normalised by the global batch's face pixels
+  // (their mean over ranks), so that the mean of the ranks' losses is the
+  // global batch's loss and their mean gradient its gradient.
+  std::optional<double> l1_denominator;
+  if (extras_.dist)
+    l1_denominator = extras_.dist->allreduce_mean(std::vector<double>{b.mask.sum().item<double>() * static_cast<double>(b.normal_front.size(1))},
+                                                  "the face-pixel count of stage 'normals', iteration " +
+                                                      std::to_string(stage_iter() + 1))[0];
   for (Side s : {Side{normal_front_, disc_front_, b.normal_front}, Side{normal_back_, disc_back_, b.normal_back}}) {
     s.g->train();
     const at::Tensor fake = s.g->forward(b.image);
-    const at::Tensor g_l1 = model_.lambda_l1 * nn::l1_normal_loss(fake, s.real, b.mask);
+    const at::Tensor g_l1 = model_.lambda_l1 * nn::l1_normal_loss(fake, s.real, b.mask, l1_denominator);
     loss_g = loss_g + g_l1;
     l1 += g_l1.item<double>();
     if (gan) {
@@ -324,12 +409,14 @@ std::map<std::string, double> RafareTrainer::step_normals(const PairBatch& batch
   }
   opt_g.zero_grad();
   loss_g.backward();
+  sync_gradients(opt_g, "the generators' gradient allreduce");
   opt_g.step();
   std::map<std::string, double> losses{{"loss", loss_g.item<double>()}, {"g_l1", l1}};
   if (gan) {
     auto& opt_d = *stage().optimizers[1].optimizer;
     opt_d.zero_grad();
     loss_d.backward();
+    sync_gradients(opt_d, "the discriminators' gradient allreduce");
     opt_d.step();
     losses["g_gan"] = g_gan_sum, losses["g_feat"] = fm, losses["d"] = dl;
   }
@@ -346,7 +433,7 @@ std::map<std::string, double> RafareTrainer::validate() {
   double sum = 0, sum2 = 0;
   int64_t n = 0;
   while (auto batch = loader.next()) {
-    const PairBatch full = to_device(std::move(*batch), device_);
+    const PairBatch full = to_device(std::move(*batch), device_, dtype_);
     const PairBatch& b = full;
     if (name == "base") {
       base_net()->eval();
@@ -400,12 +487,14 @@ void RafareTrainer::write_val_meshes(const std::string& stage_name) {
   // Grid nodes in the cube frame, [1, R^3, 3], node [i,j,k] at -1 + 2(i,j,k)/R.
   const at::Tensor axis = at::arange(R, at::TensorOptions().dtype(at::kFloat)) * (2.0f / R) - 1.0f;
   const auto g = at::meshgrid({axis, axis, axis}, "ij");
-  const at::Tensor nodes = at::stack({g[0].reshape(-1), g[1].reshape(-1), g[2].reshape(-1)}, 1).to(device_);
+  const at::Tensor nodes =
+      at::stack({g[0].reshape(-1), g[1].reshape(-1), g[2].reshape(-1)}, 1).to(device_, dtype_);
   const int64_t count = std::min<int64_t>(extras_.val_mesh_count, static_cast<int64_t>(*val_set_->size()));
   const int64_t chunk = 65536;
   for (int64_t s = 0; s < count; ++s) {
     const PairSample sample = val_set_->load(static_cast<size_t>(s), 0);
-    const at::Tensor input = sample.input.unsqueeze(0).to(device_), calib = sample.calib.unsqueeze(0).to(device_);
+    const at::Tensor input = sample.input.unsqueeze(0).to(device_, dtype_),
+                     calib = sample.calib.unsqueeze(0).to(device_, dtype_);
     auto eval_net = [&](models::PixelAlignedNetImpl* net) {
       net->eval();
       net->filter(input);
@@ -426,7 +515,7 @@ void RafareTrainer::write_val_meshes(const std::string& stage_name) {
     }
     geometry::Grid cpu;
     cpu.resolution = static_cast<int>(R);
-    const at::Tensor c = grid.to(at::kCPU).contiguous();
+    const at::Tensor c = grid.to(at::kCPU, at::kFloat).contiguous();
     cpu.values.assign(c.data_ptr<float>(), c.data_ptr<float>() + c.numel());
     const auto mesh = geometry::marching_cubes(cpu, level);
     const std::string path = (fs::path(work_dir_) / "meshes" /

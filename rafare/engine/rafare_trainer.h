@@ -33,11 +33,21 @@ namespace rafare {
 
 class Config;
 
+namespace dist {
+class DistGroup;
+}
+
 struct RafareTrainerExtras {
   int64_t val_mesh_resolution = 64;  // dense grid of the validation meshes
   int64_t val_mesh_count = 2;        // val samples meshed per validation
   bool hooks = true;                 // register the standard hooks (tests may not want them)
   bool progress = true;              // the console progress bar
+  // A distributed run (null: one process). train.<stage>.batch_size is then
+  // the global batch and each rank loads its shard of it; weights start from
+  // rank 0's; gradients and logged losses are means over ranks; only rank 0
+  // has the writing hooks (logs, TensorBoard, checkpoints, validation and its
+  // meshes) and the others wait for it there (DistSyncHook).
+  std::shared_ptr<dist::DistGroup> dist;
 };
 
 class RafareTrainer : public TrainerBase {
@@ -66,11 +76,17 @@ class RafareTrainer : public TrainerBase {
   std::map<std::string, double> step_fine(const PairBatch& b);
   std::map<std::string, double> step_normals(const PairBatch& b);
   void write_val_meshes(const std::string& stage);
+  // Distributed runs: the mean over ranks of each gradient of `opt`'s
+  // parameters, and of the step's losses (no-ops in one process).
+  void sync_gradients(torch::optim::Optimizer& opt, const std::string& what);
+  std::map<std::string, double> mean_losses(std::map<std::string, double> losses);
+  void check_ranks_agree(const Config& config);
 
   ModelConfig model_;
   TrainConfig train_;
   RafareTrainerExtras extras_;
   torch::Device device_;
+  at::ScalarType dtype_ = at::kFloat;  // runtime.dtype: of the networks and the batches' float fields
   models::BaseSdfNet base_{nullptr};
   models::OccupancyNet occupancy_{nullptr};
   models::FineSdfNet fine_{nullptr};

@@ -68,6 +68,8 @@ TrainConfig train_config_from(const Config& c) {
   t.keep_checkpoints = c.get_int("train.keep_checkpoints");
   t.log_period = c.get_int("train.log_period");
   t.val_period = c.get_int("train.val_period");
+  t.dist_timeout = c.get_int("train.dist_timeout");
+  t.dist_backend = c.get_string("train.dist_backend");
   for (const auto& name : stage_names()) {
     StageConfig s = stage_config_from(c, name);
     if (s.enabled) t.stages.push_back(std::move(s));

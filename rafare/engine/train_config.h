@@ -43,6 +43,8 @@ struct StageConfig {
 struct TrainConfig {
   std::string work_dir;  // resolved: train.work_dir or experiments/<config name>
   int64_t checkpoint_period = 1000, keep_checkpoints = 3, log_period = 20, val_period = 1000;
+  int64_t dist_timeout = 60;          // seconds (distributed runs)
+  std::string dist_backend = "auto";  // auto | gloo | nccl
   std::vector<StageConfig> stages;  // base, fine, normals, enabled ones only, in that order
   // runtime.*
   uint64_t seed = 0;

@@ -5,6 +5,7 @@
 #include <ATen/ops/mse_loss.h>
 #include <ATen/ops/zeros.h>
 
+#include <algorithm>
 #include <sstream>
 #include <string>
 
@@ -59,7 +60,8 @@ at::Tensor feature_matching_loss(const ScaleFeatures& fake, const ScaleFeatures&
   return loss;
 }
 
-at::Tensor l1_normal_loss(const at::Tensor& pred, const at::Tensor& target, const std::optional<at::Tensor>& mask) {
+at::Tensor l1_normal_loss(const at::Tensor& pred, const at::Tensor& target, const std::optional<at::Tensor>& mask,
+                          std::optional<double> denominator) {
   if (!pred.defined() || !target.defined() || pred.dim() != 4 || pred.sizes() != target.sizes()) {
     throw Error("l1_normal_loss: pred and target must be [B, C, H, W] of the same shape, found " + shape_of(pred) +
                 " and " + shape_of(target));
@@ -76,6 +78,7 @@ at::Tensor l1_normal_loss(const at::Tensor& pred, const at::Tensor& target, cons
     throw Error(e.str());
   }
   m = m.to(diff.options());
+  if (denominator) return (diff * m).sum() / std::max(*denominator, 1e-12);
   const at::Tensor denom = m.sum() * static_cast<double>(pred.size(1));
   // clamp_min keeps an empty mask at 0 instead of 0/0.
   return (diff * m).sum() / denom.clamp_min(1e-12);

@@ -30,8 +30,12 @@ at::Tensor feature_matching_loss(const ScaleFeatures& fake, const ScaleFeatures&
 // Mean absolute error between normal maps pred and target [B, C, H, W]; with a
 // mask [B, 1, H, W] (or [B, H, W]; 1 = counted, values in [0, 1] weight), the
 // mean over the masked pixels and the C channels: sum(m |p - t|) / (C sum(m)),
-// 0 when the mask is empty. rafare::Error on shape mismatches.
+// 0 when the mask is empty. `denominator`, when given, replaces C sum(m): a
+// distributed run passes the mean over ranks of C sum(m), so that the mean
+// over ranks of this loss is the loss of the whole global batch.
+// rafare::Error on shape mismatches.
 at::Tensor l1_normal_loss(const at::Tensor& pred, const at::Tensor& target,
-                          const std::optional<at::Tensor>& mask = std::nullopt);
+                          const std::optional<at::Tensor>& mask = std::nullopt,
+                          std::optional<double> denominator = std::nullopt);
 
 }  // namespace rafare::nn
