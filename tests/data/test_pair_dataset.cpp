@@ -683,6 +683,41 @@ TEST_F(PairDatasetTest, LoaderVisitsEverySampleOncePerEpochInSeededOrder) {
   EXPECT_NE(error_of([&] { unstarted.next(); }).find("start_epoch"), std::string::npos);
 }
 
+// A distributed run's shards: at world W and per-rank batch b, rank r's k-th
+// batch is the r-th slice of the single-process run's k-th batch of b * W, so
+// the ranks together see exactly what one process sees, disjointly.
+TEST_F(PairDatasetTest, ShardsSplitEachGlobalBatchDisjointly) {
+  write_dataset(root_, make_ids(11));
+  PairDataset ds(opts(20));
+  for (size_t world : {2u, 3u}) {
+    PairDataLoader single = make_data_loader(ds, 2 * world, 1, true, 7, true);
+    std::vector<PairDataLoader> ranks;
+    for (size_t r = 0; r < world; ++r) ranks.push_back(make_data_loader(ds, 2, r % 2, true, 7, true, {r, world}));
+    for (auto& l : ranks) EXPECT_EQ(l.batches_per_epoch(), single.batches_per_epoch()) << "world " << world;
+    for (int64_t epoch : {0, 3}) {
+      single.start_epoch(epoch);
+      for (auto& l : ranks) l.start_epoch(epoch);
+      size_t batches = 0;
+      while (auto whole = single.next()) {
+        ++batches;
+        for (size_t r = 0; r < world; ++r) {
+          auto part = ranks[r].next();
+          ASSERT_TRUE(part.has_value()) << "rank " << r << ", batch " << batches;
+          EXPECT_TRUE(torch::equal(part->index, whole->index.slice(0, 2 * r, 2 * r + 2)));
+          EXPECT_TRUE(torch::equal(part->points, whole->points.slice(0, 2 * r, 2 * r + 2)))
+              << "the same draws at any world size";
+        }
+      }
+      EXPECT_EQ(batches, 11 / (2 * world));
+      for (auto& l : ranks) EXPECT_FALSE(l.next().has_value()) << "no short global batch";
+    }
+  }
+  const std::string msg = error_of([&] { make_data_loader(ds, 2, 0, true, 7, false, {0, 2}); });
+  EXPECT_NE(msg.find("needs drop_last"), std::string::npos) << msg;
+  EXPECT_NE(error_of([&] { make_data_loader(ds, 2, 0, true, 7, true, {2, 2}); }).find("rank 2 of world 2"),
+            std::string::npos);
+}
+
 TEST_F(PairDatasetTest, WorkerErrorsSurfaceAsRafareErrors) {
   write_dataset(root_, make_ids(4));
   write_text(root_ / "samples" / "s1002" / "image.png", "not a png");
