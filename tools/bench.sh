@@ -39,22 +39,14 @@ else
   echo "(run tools/synthesize.sh first to time the chain with its networks)"
 fi
 echo
-echo "## f_base training step, 4 stacks, 512 px, 5000 points, RMSprop (rafare vs PyTorch $(/usr/bin/python3 -c 'import torch; print(torch.__version__)') reference), 2 threads, jemalloc keeping freed memory"
-# The same allocator for both: rafare programs link jemalloc with these
-# settings built in (rafare/program/allocator_conf.cpp); Python gets it preloaded.
-jemalloc=$(ls /usr/lib/x86_64-linux-gnu/libjemalloc.so.2)
-step_ds=datasets/embedded
-[ -f "$step_ds/dataset.yaml" ] || step_ds="$tmp/ds"  # made by the make-dataset section above
-RAFARE_THREADS=2 "$bin/bench_train_step" "$step_ds" | tee "$tmp/step_cpp.txt"
-RAFARE_THREADS=2 LD_PRELOAD="$jemalloc" MALLOC_CONF=dirty_decay_ms:-1,muzzy_decay_ms:-1 \
-  /usr/bin/python3 tools/bench_train_step.py --threads 2 "$step_ds" | tee "$tmp/step_py.txt"
-awk 'FNR == NR { if ($1 ~ /^train_/) cpp[$1] = $2; next }
-     $1 ~ /^pytorch_train_/ { m = substr($1, 9); if (m in cpp && cpp[m] > 0)
-       printf "ratio %s pytorch/rafare %.2fx (rafare %s s, pytorch %s s)\n", m, $2 / cpp[m], cpp[m], $2 }' \
-  "$tmp/step_cpp.txt" "$tmp/step_py.txt"
+# Interleaved pairs (ABAB) under the same allocator; median and range of the ratios.
+./tools/bench_train_step_pairs.sh 5 "$( [ -f datasets/embedded/dataset.yaml ] && echo datasets/embedded || echo "$tmp/ds")"
 echo
 echo "## SDF head queries against the sgemm ceiling (paper-size head, 2.1 MFLOP per point), 2 threads"
 RAFARE_THREADS=2 "$bin/bench_mlp_query" 2
 echo
 echo "## image to mesh at 256^3 with the paper-size networks"
 ./tools/bench_reconstruct.sh
+echo
+# Distributed training: 2 processes x 1 thread against 1 x 2 threads (ABAB pairs), and the Gloo allreduce.
+./tools/bench_dist.sh 5 5

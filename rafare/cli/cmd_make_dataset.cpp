@@ -26,6 +26,10 @@ int run_make_dataset(int argc, char** argv) {
   app.add_option("--max-pitch", o.max_pitch, "pitch range in degrees")->capture_default_str();
   app.add_option("--max-roll", o.max_roll, "roll range in degrees")->capture_default_str();
   app.add_flag("--overwrite", o.overwrite, "replace an existing dataset in --out");
+  std::string shard = "0/1";
+  app.add_option("--shard", shard,
+                 "make part K of N (samples i % N == K) and shard.yaml; `rafare merge-datasets` joins the N parts")
+      ->capture_default_str();
   bool show_timing = false;
   app.add_flag("--timing", show_timing, "print the time spent per stage");
   try {
@@ -33,13 +37,18 @@ int run_make_dataset(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   }
+  o.shard = rafare::dataset::parse_shard(shard);
   const auto t0 = std::chrono::steady_clock::now();
-  const auto times = rafare::dataset::make_dataset(o, [](int done, int count) {
+  int made = 0;
+  const auto times = rafare::dataset::make_dataset(o, [&made](int done, int count) {
     std::fprintf(stderr, "\rmake-dataset: %d/%d samples", done, count);
     if (done == count) std::fprintf(stderr, "\n");
+    made = done;
   });
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::printf("wrote %d samples to %s in %.1f s (%.2f samples/s)\n", o.count, o.out.c_str(), s, o.count / s);
+  std::printf("wrote %d samples to %s in %.1f s (%.2f samples/s)%s\n", made, o.out.c_str(), s, made / s,
+              o.shard.whole() ? "" : (", part " + o.shard.str() + ": shard.yaml; join the parts with `rafare "
+                                      "merge-datasets`").c_str());
   if (show_timing) std::printf("stage times (summed over samples): %s\n", times.to_string().c_str());
   return 0;
 }

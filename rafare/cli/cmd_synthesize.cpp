@@ -38,6 +38,10 @@ int run_synthesize(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--debug-dir", o.debug_dir, "write every stage's intermediate image here");
   app.add_flag("--overwrite", o.overwrite, "replace an existing dataset in --out");
+  std::string shard = "0/1";
+  app.add_option("--shard", shard,
+                 "make part K of N (pairs i % N == K) and shard.yaml; `rafare merge-datasets` joins the N parts")
+      ->capture_default_str();
   std::string parser, complement, inpaint, device = "cpu";
 #ifdef RAFARE_WITH_TORCH
   app.add_option("--parser", parser, "parsing network checkpoint (train-synth --task parsing) instead of --host-parsing");
@@ -54,6 +58,7 @@ int run_synthesize(int argc, char** argv) {
     throw rafare::Error("--model '" + model + "': pairs are made with the embedded model only (valid: embedded); the "
                         "SDF samples need closed head meshes and the FaceScape bilinear model's are open at the neck. "
                         "`rafare fit-landmarks --model FILE.npz` fits that model to landmarks.");
+  o.shard = rafare::dataset::parse_shard(shard);
   rafare::synth::SynthesisStages stages;
 #ifdef RAFARE_WITH_TORCH
   stages = rafare::synthesis_stages(parser, complement, inpaint, device);
@@ -64,8 +69,9 @@ int run_synthesize(int argc, char** argv) {
   });
   const auto& t = s.stage_seconds;
   const auto& w = s.write_seconds;
-  std::printf("made %d of %d pairs in %s in %.1f s (%.3f pairs/s); skipped ones and why: %s/synthesis_report.csv\n",
-              s.made, s.attempted, o.out.c_str(), s.wall_seconds, s.made / s.wall_seconds, o.out.c_str());
+  std::printf("made %d of %d pairs in %s in %.1f s (%.3f pairs/s); skipped ones and why: %s/%s\n", s.made,
+              s.attempted, o.out.c_str(), s.wall_seconds, s.made / s.wall_seconds, o.out.c_str(),
+              o.shard.whole() ? "synthesis_report.csv" : "shard.yaml (part; join with `rafare merge-datasets`)");
   std::printf("stage seconds (summed over pairs): fit %.2f, render %.2f, parse %.2f, complement %.2f, inpaint %.2f, "
               "warp %.2f, blend %.2f, write images %.2f, mesh %.2f, sdf band %.2f, box filter %.2f, samples %.2f\n",
               t.fit, t.render, t.parse, t.complement, t.inpaint, t.warp, t.blend, w.write_images, w.write_mesh, w.band,

@@ -109,12 +109,13 @@ std::string StageTimes::to_string() const {
 StageTimes make_dataset(const GeneratorOptions& o, const std::function<void(int, int)>& progress) {
   validate(o);
   const fs::path root(o.out);
-  if (fs::exists(root / "dataset.yaml") && !o.overwrite)
-    throw Error("make-dataset: '" + (root / "dataset.yaml").string() +
-                "' exists: the folder already holds a dataset (pass --overwrite to replace it)");
+  for (const char* done : {"dataset.yaml", "shard.yaml"})
+    if (fs::exists(root / done) && !o.overwrite)
+      throw Error("make-dataset: '" + (root / done).string() + "' exists: the folder already holds a dataset" +
+                  (std::string(done) == "shard.yaml" ? " part" : "") + " (pass --overwrite to replace it)");
   fs::create_directories(root / "samples");
-  fs::create_directories(root / "splits");
-  if (o.overwrite) fs::remove(root / "dataset.yaml");
+  if (o.shard.whole()) fs::create_directories(root / "splits");
+  if (o.overwrite) fs::remove(root / "dataset.yaml"), fs::remove(root / "shard.yaml");
 
   const face::MorphableModel model(o.subdivision);
   StageTimes totals;
@@ -130,18 +131,21 @@ StageTimes make_dataset(const GeneratorOptions& o, const std::function<void(int,
         totals.box_filter += t.box_filter, totals.write_samples += t.write_samples;
         return sample_id(i);
       },
-      progress);
-  const std::array<int, 3> splits = write_splits(root.string(), ids);
+      progress, o.shard.index, o.shard.count);
   char yaml[1024];
   std::snprintf(yaml, sizeof yaml,
                 "# Written by `rafare make-dataset`; layout in datasets/README.md.\n"
-                "generator: rafare-embedded\ngenerator_version: %d\ncount: %d\nresolution: %d\ngrid: %d\n"
+                "generator: rafare-embedded\ngenerator_version: %d\ncount: @COUNT@\nresolution: %d\ngrid: %d\n"
                 "band: %.10g\npoints: %d\nseed: %llu\nsubdivision: %d\nmax_yaw: %.10g\nmax_pitch: %.10g\n"
-                "max_roll: %.10g\nsplits: {train: %d, val: %d, test: %d}\n",
-                kGeneratorVersion, o.count, o.resolution, o.grid, o.band, o.points,
-                static_cast<unsigned long long>(o.seed), o.subdivision, o.max_yaw, o.max_pitch, o.max_roll,
-                splits[0], splits[1], splits[2]);
-  write_file_atomically((root / "dataset.yaml").string(), yaml);
+                "max_roll: %.10g\nsplits: {train: @TRAIN@, val: @VAL@, test: @TEST@}\n",
+                kGeneratorVersion, o.resolution, o.grid, o.band, o.points, static_cast<unsigned long long>(o.seed),
+                o.subdivision, o.max_yaw, o.max_pitch, o.max_roll);
+  DatasetParts parts;
+  parts.root = root.string();
+  parts.writer = "make-dataset";
+  parts.yaml_template = yaml;
+  for (const auto& id : ids) parts.samples.emplace_back(std::stoi(id), id);
+  write_dataset_parts(parts, o.shard);
   return totals;
 }
 

@@ -11,6 +11,8 @@
 #include <functional>
 #include <string>
 
+#include "rafare/dataset/dataset_shard.h"
+
 namespace rafare::dataset {
 
 struct GeneratorOptions {
@@ -25,6 +27,7 @@ struct GeneratorOptions {
   int subdivision = 2;      // Loop levels of the head template (2: ~30k triangles)
   double max_yaw = 90, max_pitch = 30, max_roll = 15;  // degrees, uniform in [-max, max]
   bool overwrite = false;
+  Shard shard;              // --shard K/N: only samples i % N == K, and shard.yaml instead of dataset.yaml
 };
 
 // 2: mesh_labels.npy (the ground truth's per-face labels, for the evaluation).

@@ -16,19 +16,24 @@ namespace rafare::dataset {
 
 std::vector<std::string> make_samples_in_parallel(const std::string& samples_dir, int count, int jobs,
                                                   const std::function<std::string(int, const std::string&)>& make,
-                                                  const std::function<void(int, int)>& progress) {
+                                                  const std::function<void(int, int)>& progress, int shard_index,
+                                                  int shard_count) {
   const fs::path root(samples_dir);
   fs::create_directories(root);
+  std::vector<int> todo;
+  for (int i = shard_index; i < count; i += shard_count) todo.push_back(i);
+  const int n = static_cast<int>(todo.size());
   if (jobs <= 0) jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  jobs = std::max(1, std::min(jobs, count));
+  jobs = std::max(1, std::min(jobs, std::max(1, n)));
   std::vector<std::string> made(count);
   std::atomic<int> next{0}, done{0};
   std::mutex mutex;
   std::exception_ptr failure;
   auto worker = [&] {
     while (true) {
-      const int i = next++;
-      if (i >= count) return;
+      const int k = next++;
+      if (k >= n) return;
+      const int i = todo[k];
       {
         std::lock_guard<std::mutex> lock(mutex);
         if (failure) return;
@@ -55,7 +60,7 @@ std::vector<std::string> make_samples_in_parallel(const std::string& samples_dir
       const int d = ++done;
       if (progress) {
         std::lock_guard<std::mutex> lock(mutex);
-        progress(d, count);
+        progress(d, n);
       }
     }
   };

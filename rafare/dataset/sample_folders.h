@@ -17,9 +17,12 @@ namespace rafare::dataset {
 // rethrown; that sample's temporary folder is removed. progress(done, count)
 // (may be empty) is called after each sample under a lock. Returns the ids
 // made, in index order.
+// With `shard_index` / `shard_count` only the i with i % shard_count ==
+// shard_index are made (and counted by progress).
 std::vector<std::string> make_samples_in_parallel(const std::string& samples_dir, int count, int jobs,
                                                   const std::function<std::string(int, const std::string&)>& make,
-                                                  const std::function<void(int, int)>& progress = {});
+                                                  const std::function<void(int, int)>& progress = {},
+                                                  int shard_index = 0, int shard_count = 1);
 
 // The split rule of every rafare writer: the last 10% of `ids` (at least one
 // when there are three or more) is test, the 10% before it val, the rest

@@ -59,17 +59,19 @@ SynthesizeSummary synthesize_dataset(const SynthesizeOptions& o, const Synthesis
     textures.push_back(t);
   }
   const fs::path root(o.out);
-  if (fs::exists(root / "dataset.yaml") && !o.overwrite)
-    throw Error("synthesize: '" + (root / "dataset.yaml").string() +
-                "' exists: the folder already holds a dataset (pass --overwrite to replace it)");
-  if (o.overwrite) fs::remove(root / "dataset.yaml");
+  for (const char* done : {"dataset.yaml", "shard.yaml"})
+    if (fs::exists(root / done) && !o.overwrite)
+      throw Error("synthesize: '" + (root / done).string() + "' exists: the folder already holds a dataset" +
+                  (std::string(done) == "shard.yaml" ? " part" : "") + " (pass --overwrite to replace it)");
+  if (o.overwrite) fs::remove(root / "dataset.yaml"), fs::remove(root / "shard.yaml");
   if (!o.debug_dir.empty()) fs::create_directories(o.debug_dir);
 
   const face::MorphableModel model(o.subdivision);
   const int count = o.count > 0 ? o.count : static_cast<int>(hosts.size());
   std::vector<ReportRow> rows(count);
   SynthesizeSummary summary;
-  summary.attempted = count;
+  summary.attempted = 0;
+  for (int i = 0; i < count; ++i) summary.attempted += o.shard.has(i);
   std::mutex mutex;
   const std::vector<std::string> ids = dataset::make_samples_in_parallel(
       (root / "samples").string(), count, o.jobs,
@@ -128,28 +130,32 @@ SynthesizeSummary synthesize_dataset(const SynthesizeOptions& o, const Synthesis
         row.sample = id;
         return id;
       },
-      progress);
+      progress, o.shard.index, o.shard.count);
   summary.made = static_cast<int>(ids.size());
 
-  std::string csv = "index,host,status,sample,fit_rms_px,reason\n";
+  dataset::DatasetParts parts;
+  parts.root = root.string();
+  parts.writer = "synthesize";
+  parts.report_name = "synthesis_report.csv";
+  parts.report_header = "index,host,status,sample,fit_rms_px,reason\n";
   for (int i = 0; i < count; ++i) {
+    if (!o.shard.has(i)) continue;
     char rms[32] = "";
     if (rows[i].rms >= 0) std::snprintf(rms, sizeof rms, "%.3f", rows[i].rms);
-    csv += std::to_string(i) + "," + csv_field(rows[i].host) + "," + rows[i].status + "," + rows[i].sample + "," + rms +
-           "," + csv_field(rows[i].reason) + "\n";
+    parts.report_rows.emplace_back(i, std::to_string(i) + "," + csv_field(rows[i].host) + "," + rows[i].status + "," +
+                                          rows[i].sample + "," + rms + "," + csv_field(rows[i].reason) + "\n");
   }
-  write_file_atomically((root / "synthesis_report.csv").string(), csv);
-  const std::array<int, 3> splits = dataset::write_splits(root.string(), ids);
+  for (const auto& id : ids) parts.samples.emplace_back(std::stoi(id), id);
   char yaml[1024];
   std::snprintf(yaml, sizeof yaml,
                 "# Written by `rafare synthesize`; layout in datasets/README.md.\n"
-                "generator: rafare-synthesize\ngenerator_version: %d\ncount: %d\nresolution: %d\ngrid: %d\n"
+                "generator: rafare-synthesize\ngenerator_version: %d\ncount: @COUNT@\nresolution: %d\ngrid: %d\n"
                 "band: %.10g\npoints: %d\nseed: %llu\nsubdivision: %d\nattempted: %d\n"
-                "splits: {train: %d, val: %d, test: %d}\n",
-                dataset::kGeneratorVersion, summary.made, o.pair.resolution, o.sampling.grid, o.sampling.band,
-                o.sampling.points, static_cast<unsigned long long>(o.seed), o.subdivision, count, splits[0], splits[1],
-                splits[2]);
-  write_file_atomically((root / "dataset.yaml").string(), yaml);
+                "splits: {train: @TRAIN@, val: @VAL@, test: @TEST@}\n",
+                dataset::kGeneratorVersion, o.pair.resolution, o.sampling.grid, o.sampling.band, o.sampling.points,
+                static_cast<unsigned long long>(o.seed), o.subdivision, count);
+  parts.yaml_template = yaml;
+  dataset::write_dataset_parts(parts, o.shard);
   summary.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;
 }

@@ -6,6 +6,7 @@
 #include <functional>
 #include <string>
 
+#include "rafare/dataset/dataset_shard.h"
 #include "rafare/dataset/sample_writer.h"
 #include "rafare/synth/pseudo_pair.h"
 
@@ -25,6 +26,7 @@ struct SynthesizeOptions {
   SynthesisOptions pair;
   dataset::SdfSampling sampling;
   bool overwrite = false;
+  dataset::Shard shard;  // --shard K/N: only pairs i % N == K, and shard.yaml instead of dataset.yaml
 };
 
 struct SynthesizeSummary {

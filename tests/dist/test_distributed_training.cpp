@@ -189,6 +189,23 @@ std::string environment_of(pid_t pid) {
 
 bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
 
+// Whether something listens on TCP `port` (the kernel's table, IPv4 and IPv6).
+bool listening(int port) {
+  char hex[8];
+  std::snprintf(hex, sizeof hex, ":%04X", port);
+  for (const char* table : {"/proc/net/tcp", "/proc/net/tcp6"}) {
+    std::ifstream in(table);
+    std::string line;
+    while (std::getline(in, line)) {
+      std::istringstream f(line);
+      std::string sl, local, remote, state;
+      f >> sl >> local >> remote >> state;
+      if (state == "0A" && local.size() > 5 && local.compare(local.size() - 5, 5, hex) == 0) return true;
+    }
+  }
+  return false;
+}
+
 }  // namespace
 
 TEST(DistributedTraining, TwoProcessesTrainWhatOneTrainsAtTheSameGlobalBatch) {
@@ -340,7 +357,9 @@ TEST(DistributedTraining, RendezvousFaultsAreClearErrorsWithinTheTimeout) {
   const pid_t holder = spawn_logged(env(0, port(7)) + train_bin() + " " + recipe(dir.path("hold")) +
                                         " train.dist_timeout=30",
                                     dir.path("hold.log"));
-  std::this_thread::sleep_for(std::chrono::seconds(4));  // past its start-up
+  const auto bound_by = Clock::now() + std::chrono::seconds(25);
+  while (!listening(port(7)) && Clock::now() < bound_by) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  ASSERT_TRUE(listening(port(7))) << rafare::read_file(dir.path("hold.log"));
   const Result busy = timed(env(0, port(7)) + cmd, &s);
   ::kill(holder, SIGKILL);
   wait_for(holder, std::chrono::seconds(10));

@@ -9,6 +9,8 @@
 #include "rafare/core/error.h"
 #include "rafare/synth/host_set.h"
 #include "../temp_dir.h"
+#include "rafare/dataset/dataset_shard.h"
+#include "tests/file_tree.h"
 
 namespace fs = std::filesystem;
 
@@ -70,6 +72,32 @@ TEST(Synthesize, WritesTheDatasetLayoutAndReportsSkippedHosts) {
   EXPECT_EQ(read(dir.path("pairs/splits/test.txt")), "000005\n");
   // A second run refuses to overwrite.
   EXPECT_THROW(synthesize_dataset(options(dir), {}), Error);
+}
+
+// Pairs made in two parts and merged are the single run's dataset, skipped
+// hosts and the report included, byte for byte.
+TEST(Synthesize, TwoPartsMergedAreTheSingleRunByteForByte) {
+  rafare::testing::TempDir dir("rafare_synthesize_shard");
+  HostSetOptions h;
+  h.out = dir.path("hosts");
+  h.count = 5;
+  h.resolution = 160;
+  h.textures = 2;
+  make_host_set(h);
+  fs::remove(dir.path("hosts/landmarks/000003.pts"));  // one skipped host
+  SynthesizeOptions o = options(dir);
+  o.out = dir.path("single");
+  synthesize_dataset(o, {});
+  for (int k = 0; k < 2; ++k) {
+    o.out = dir.path("part" + std::to_string(k));
+    o.shard = dataset::parse_shard(std::to_string(k) + "/2");
+    const SynthesizeSummary s = synthesize_dataset(o, {});
+    EXPECT_EQ(s.attempted, k == 0 ? 3 : 2);
+  }
+  EXPECT_FALSE(fs::exists(dir.path("part1/synthesis_report.csv"))) << "a part's report rows live in its shard.yaml";
+  dataset::merge_datasets(dir.path("merged"), {dir.path("part1"), dir.path("part0")});
+  rafare::testing::expect_same_files(dir.path("single"), dir.path("merged"));
+  EXPECT_NE(read(dir.path("merged/synthesis_report.csv")).find("3,000003,skipped"), std::string::npos);
 }
 
 TEST(Synthesize, BadOptionsNameTheFlag) {
