@@ -37,5 +37,8 @@ if(RAFARE_WITH_TORCH)
   rafare_tests(eval rafare_eval)
   rafare_tests(dist rafare_engine)
   add_dependencies(test_dist_distributed_training train)  # runs the built `train`
+  # tests/train runs the `train` program (train/main.cpp) as a user does.
+  rafare_tests(train rafare_dataset)
+  add_dependencies(test_train_train_program train)
   add_dependencies(test_eval_reconstructor rafare)  # runs the built `rafare reconstruct`
 endif()

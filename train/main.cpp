@@ -14,6 +14,7 @@
 #include <ATen/Parallel.h>
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <thread>
@@ -58,6 +59,20 @@ int main(int argc, char** argv) {
     return app.exit(e);
   }
   resume = r->count() > 0;
+  // `--resume` takes an optional path, so `--resume key=value` hands it an
+  // override: give it back to the overrides, in its place on the command line.
+  if (resume && resume_path.find('=') != std::string::npos && !std::filesystem::exists(resume_path)) {
+    std::vector<std::string> ordered;
+    for (int i = 1; i < argc; ++i) {
+      const std::string a = argv[i];
+      if (a == resume_path || a == "--resume=" + resume_path)
+        ordered.push_back(resume_path);
+      else if (std::find(overrides.begin(), overrides.end(), a) != overrides.end())
+        ordered.push_back(a);
+    }
+    overrides = ordered;
+    resume_path.clear();
+  }
   if (!work_dir.empty()) overrides.push_back("train.work_dir=" + work_dir);
 
   rafare::dist::DistEnv env;
@@ -121,7 +136,8 @@ int main(int argc, char** argv) {
       }
     }
     if (resume) {
-      const std::string from = trainer.resume(resume_path.empty() ? "last" : resume_path);
+      const std::string from =
+          trainer.resume(resume_path.empty() ? "last" : rafare::resolve_checkpoint_path(resume_path));
       if (writer) std::fprintf(stderr, "train: resuming from %s\n", from.c_str());
     }
     trainer.train();

@@ -27,14 +27,7 @@ int run_export(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   }
-  namespace fs = std::filesystem;
-  if (fs::is_directory(checkpoint)) {
-    const fs::path dir = fs::exists(fs::path(checkpoint) / "checkpoints") ? fs::path(checkpoint) / "checkpoints"
-                                                                        : fs::path(checkpoint);
-    checkpoint = rafare::CheckpointManager(dir.string()).resolve("last");
-  } else if (fs::path(checkpoint).filename() == "last") {
-    checkpoint = rafare::CheckpointManager(fs::path(checkpoint).parent_path().string()).resolve("last");
-  }
+  checkpoint = rafare::resolve_checkpoint_path(checkpoint);
   const rafare::ExportReport r = rafare::export_bundle(checkpoint, out);
   for (const auto& m : r.modules) {
     std::printf("%s: %lld tensors, %lld values", m.file.c_str(), static_cast<long long>(m.tensors),

@@ -357,6 +357,25 @@ std::optional<std::string> CheckpointManager::last() const {
   return path;
 }
 
+std::string resolve_checkpoint_path(const std::string& given) {
+  const fs::path p(given);
+  if (fs::is_directory(p)) {
+    const fs::path dir = fs::is_directory(p / "checkpoints") ? p / "checkpoints" : p;
+    auto l = CheckpointManager(dir.string()).last();
+    if (!l)
+      throw Error("'" + given + "' is a folder without a checkpoint: '" + (dir / "last").string() +
+                  "' does not exist (expected a checkpoint file, a `last` pointer, a checkpoints/ folder or a run "
+                  "folder)");
+    return *l;
+  }
+  if (p.filename() == "last" && fs::is_regular_file(p)) {
+    auto l = CheckpointManager(p.parent_path().string()).last();
+    return *l;
+  }
+  if (!fs::exists(p)) throw Error("checkpoint '" + given + "' does not exist");
+  return given;
+}
+
 std::string CheckpointManager::resolve(const std::string& path) const {
   if (!path.empty() && path != "last") return path;
   auto l = last();
@@ -414,7 +433,7 @@ CheckpointState read_checkpoint_state(const std::string& path) { return FileRead
 
 WeightsLoadReport load_weights_only(const std::string& path,
                                     const std::map<std::string, torch::nn::Module*>& targets) {
-  FileReader r(path);
+  FileReader r(resolve_checkpoint_path(path));
   const GenericDict modules = r.dict("modules");
   WeightsLoadReport report;
   for (bool copy : {false, true}) {  // check every shape before changing anything

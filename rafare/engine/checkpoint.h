@@ -134,11 +134,19 @@ class CheckpointManager {
   std::function<void(const std::string&)> fault_;
 };
 
+// The checkpoint file a user names, every option that takes one alike
+// (`train --resume PATH`, `--load-from`, `rafare export`, the synthesis nets):
+// a checkpoint file, a `last` pointer file, a checkpoints/ folder or a run
+// folder (their newest checkpoint, as `last` names it). Throws rafare::Error
+// naming the path when it does not exist or a folder has no `last`.
+std::string resolve_checkpoint_path(const std::string& given);
+
 // Reads a checkpoint's state only (no modules or optimizers are touched).
 CheckpointState read_checkpoint_state(const std::string& path);
 
 // Loads the weights of the checkpoint's modules into `modules` (the
-// --load-from of fine-tuning): optimizer, schedules and counters are ignored.
+// --load-from of fine-tuning; `path` as resolve_checkpoint_path takes it):
+// optimizer, schedules and counters are ignored.
 // A module name absent from the file makes all its keys missing. A key of
 // equal name and different shape is an error naming the file, the key and
 // both shapes (a checkpoint of another architecture); a corrupt or truncated

@@ -373,12 +373,12 @@ SynthNet::SynthNet(SynthNet&&) noexcept = default;
 
 SynthNet SynthNet::load(const std::string& given, const std::string& device) {
   // A run folder, its checkpoints folder or their `last` file name the newest checkpoint.
-  std::string path = given;
-  if (fs::is_directory(path))
-    path = CheckpointManager(fs::is_directory(fs::path(path) / "checkpoints") ? (fs::path(path) / "checkpoints").string() : path)
-               .resolve("last");
-  else if (fs::path(path).filename() == "last")
-    path = CheckpointManager(fs::path(path).parent_path().string()).resolve("last");
+  std::string path;
+  try {
+    path = resolve_checkpoint_path(given);
+  } catch (const Error&) {
+    throw Error(given + ": checkpoint not found");
+  }
   if (!fs::is_regular_file(path)) throw Error(path + ": checkpoint not found");
   const CheckpointState state = read_checkpoint_state(path);
   SynthNet s;
