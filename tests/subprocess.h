@@ -1,8 +1,18 @@
 #pragma once
 // Running a reference tool (Debian's /usr/bin/python3 with python3-torch, or
 // the built `rafare` program) from a test and reading what it printed.
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
 #include <cstdio>
+#include <optional>
 #include <string>
+#include <thread>
+
+extern char** environ;
 
 namespace rafare::testing {
 
@@ -32,6 +42,28 @@ inline bool python_has_torch() {
     return status == 0;
   }();
   return ok;
+}
+
+// Starts `cmd` (VAR=value prefixes allowed) in the background through
+// /bin/sh, its stdout and stderr into `log`; returns its pid (that of the
+// command itself: the shell execs it) or -1.
+inline pid_t spawn_logged(const std::string& cmd, const std::string& log) {
+  const std::string sh = "exec env " + cmd + " > " + log + " 2>&1";
+  const char* argv[] = {"/bin/sh", "-c", sh.c_str(), nullptr};
+  pid_t pid = -1;
+  if (posix_spawn(&pid, "/bin/sh", nullptr, nullptr, const_cast<char**>(argv), environ) != 0) return -1;
+  return pid;
+}
+
+// The wait status of `pid`, or nullopt when it still runs after `timeout`.
+inline std::optional<int> wait_for(pid_t pid, std::chrono::seconds timeout) {
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < end) {
+    int status = 0;
+    if (::waitpid(pid, &status, WNOHANG) == pid) return status;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return std::nullopt;
 }
 
 }  // namespace rafare::testing

@@ -17,6 +17,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 #include <thread>
 
 #include "rafare/core/config.h"
@@ -28,6 +29,7 @@
 #include "rafare/dist/launcher.h"
 #include "rafare/engine/checkpoint.h"
 #include "rafare/engine/rafare_trainer.h"
+#include "rafare/engine/work_dir_lock.h"
 
 int main(int argc, char** argv) {
   std::string config_path, work_dir, load_from, resume_path;
@@ -116,8 +118,11 @@ int main(int argc, char** argv) {
     const bool writer = env.rank == 0;
     rafare::RafareTrainer trainer(config, extras);
     const std::string dir = trainer.options().work_dir;
+    // Rank 0 alone writes the work dir, so it alone holds its lock, taken
+    // before anything is written there.
+    std::optional<rafare::WorkDirLock> lock;
     if (writer) {
-      std::filesystem::create_directories(dir);
+      lock.emplace(dir);
       config.save((std::filesystem::path(dir) / "config.yaml").string());
       std::fprintf(stderr, "train: %s -> %s (%d threads, device %s%s)\n", config_path.c_str(), dir.c_str(), threads,
                    trainer.device().str().c_str(),

@@ -27,10 +27,10 @@
 #include "tests/subprocess.h"
 #include "tests/temp_dir.h"
 
-extern char** environ;
-
 namespace fs = std::filesystem;
 using rafare::testing::run_command;
+using rafare::testing::spawn_logged;
+using rafare::testing::wait_for;
 using Clock = std::chrono::steady_clock;
 
 namespace {
@@ -150,25 +150,6 @@ struct ParityRuns {
 ParityRuns& parity() {
   static ParityRuns r;
   return r;
-}
-
-pid_t spawn_logged(const std::string& cmd, const std::string& log) {
-  const std::string sh = "exec env " + cmd + " > " + log + " 2>&1";
-  const char* argv[] = {"/bin/sh", "-c", sh.c_str(), nullptr};
-  pid_t pid = -1;
-  if (posix_spawn(&pid, "/bin/sh", nullptr, nullptr, const_cast<char**>(argv), environ) != 0) return -1;
-  return pid;
-}
-
-// The exit status, or nullopt after `timeout`.
-std::optional<int> wait_for(pid_t pid, std::chrono::seconds timeout) {
-  const auto end = Clock::now() + timeout;
-  while (Clock::now() < end) {
-    int status = 0;
-    if (::waitpid(pid, &status, WNOHANG) == pid) return status;
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  return std::nullopt;
 }
 
 std::vector<pid_t> children(pid_t pid) {

@@ -1,10 +1,15 @@
 // The `train` program as a user runs it: overrides in any position (after a
 // bare --resume too), --resume and --load-from taking a checkpoint file, its
 // `last` pointer or a run folder alike, and clear errors with exit status 1
-// for a missing checkpoint, another architecture, an unknown key or a bad value.
+// for a missing checkpoint, another architecture, an unknown key or a bad value;
+// one run per work dir (a lock a killed run does not leave stuck).
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include "rafare/core/atomic_file.h"
 
 #include "rafare/dataset/generator.h"
 #include "tests/subprocess.h"
@@ -39,6 +44,12 @@ struct Result {
   int exit_code() const { return WIFEXITED(status) ? WEXITSTATUS(status) : -1; }
   bool has(const std::string& s) const { return out.find(s) != std::string::npos; }
 };
+
+std::string train_command(const std::string& args) {
+  const char* bin = std::getenv("RAFARE_BIN");
+  return std::string(bin ? bin : RAFARE_BINARY_DIR "/bin") + "/train --config " RAFARE_SOURCE_DIR
+         "/configs/quick.yaml " + args;
+}
 
 // train with quick.yaml, the base stage only, from a folder where the
 // default datasets/embedded does not exist (so a lost data.root shows).
@@ -119,4 +130,27 @@ TEST(TrainProgram, BadKeysValuesAndHelp) {
   for (const char* flag : {"--resume", "--load-from", "--nproc-per-node", "--threads", "overrides"})
     EXPECT_TRUE(r.has(flag)) << flag;
   EXPECT_FALSE(r.has("Exception raised from")) << "no backtrace";
+}
+
+TEST(TrainProgram, ASecondRunOnABusyWorkDirRefusesAndAKilledRunLeavesNoStuckLock) {
+  rafare::testing::TempDir dir("rafare_train_program_lock");
+  const std::string w = dir.path("run");
+  const std::string args = "--work-dir " + w + " data.root=" + dataset_root() + kBase + " train.base.max_iters=400";
+  const pid_t first = rafare::testing::spawn_logged(train_command(args), dir.path("first.log"));
+  ASSERT_GT(first, 0);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (!fs::exists(w + "/checkpoints/ckpt_0000000002_base.pt") && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  ASSERT_TRUE(fs::exists(w + "/checkpoints/ckpt_0000000002_base.pt")) << rafare::read_file(dir.path("first.log"));
+  Result second = train(args);
+  EXPECT_EQ(second.exit_code(), 1) << second.out;
+  EXPECT_TRUE(second.has("work dir '" + w + "' is in use by another train process (pid " + std::to_string(first)))
+      << second.out;
+  ::kill(first, SIGKILL);
+  rafare::testing::wait_for(first, std::chrono::seconds(20));
+  // The kernel dropped the killed run's lock: a resume takes the work dir.
+  const Result resumed = train(args + " train.checkpoint_period=100 --resume");
+  EXPECT_EQ(resumed.exit_code(), 0) << resumed.out;
+  EXPECT_NE(resumed.out.find("resuming from"), std::string::npos) << resumed.out;
+  EXPECT_FALSE(resumed.has("in use by another train process")) << resumed.out;
 }
