@@ -170,6 +170,12 @@ TensorBoardHook::TensorBoardHook(int64_t period) : period_(period) {}
 
 void TensorBoardHook::before_train(TrainerBase& t) {
   writer_ = std::make_unique<TensorBoardWriter>((fs::path(t.options().work_dir) / "tb").string());
+  // A resumed run relogs the steps after its checkpoint: TensorBoard drops the
+  // killed process's copies of them at this marker.
+  if (t.start_iter() > 0) {
+    writer_->add_session_start(t.start_iter() + 1);
+    writer_->flush();
+  }
 }
 
 void TensorBoardHook::after_step(TrainerBase& t) {

@@ -58,7 +58,9 @@ class LoggingHook : public Hook {
 
 // Scalars to <work_dir>/tb/events.out.tfevents.*: "<stage>/<loss>",
 // "<stage>/lr[/<optimizer>]" every `period` iterations (step = 1-based global
-// iteration), "<kind>/<metric>" for published metrics.
+// iteration), "<kind>/<metric>" for published metrics. One event file per
+// process start; a resumed run's file opens with a SessionLog START at its
+// first new step, so TensorBoard shows each step once.
 class TensorBoardHook : public Hook {
  public:
   explicit TensorBoardHook(int64_t period = 20);

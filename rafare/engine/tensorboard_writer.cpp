@@ -109,6 +109,15 @@ void TensorBoardWriter::add_scalar(const std::string& tag, double value, int64_t
   write_record(e);
 }
 
+void TensorBoardWriter::add_session_start(int64_t step, double wall_time) {
+  std::string log;
+  put_tag(log, 1, 0);  // status: START
+  put_varint(log, 1);
+  std::string e = event_header(wall_time < 0 ? now_seconds() : wall_time, step);
+  put_bytes(e, 6, log);
+  write_record(e);
+}
+
 void TensorBoardWriter::write_record(const std::string& payload) {
   std::string rec;
   const uint64_t length = payload.size();

@@ -10,7 +10,13 @@
 // Each payload is a tensorflow.Event protobuf:
 //   double wall_time = 1; int64 step = 2; string file_version = 3 (first event
 //   only, "brain.Event:2"); Summary summary = 5 with
-//   Summary { repeated Value value = 1 { string tag = 1; float simple_value = 2; } }.
+//   Summary { repeated Value value = 1 { string tag = 1; float simple_value = 2; } };
+//   SessionLog session_log = 6 { SessionStatus status = 1 (START = 1) }.
+// A SessionLog START at step s tells TensorBoard to drop every event of the
+// run with step >= s read before it (its purge of orphaned data, what
+// PyTorch's SummaryWriter(purge_step=s) writes): a resumed run writes one at
+// its first new step, so the steps a killed process logged after its last
+// checkpoint show once, not twice.
 // TensorBoard reads such files as they grow, so records are appended (not
 // written atomically); a torn final record is skipped by its reader.
 #include <cstdint>
@@ -37,6 +43,8 @@ class TensorBoardWriter {
   // Appends one scalar event (stored as float32, as TensorBoard does).
   // `wall_time` < 0 means now. Throws rafare::Error on a write failure.
   void add_scalar(const std::string& tag, double value, int64_t step, double wall_time = -1);
+  // Appends a SessionLog START event at `step` (see the file comment).
+  void add_session_start(int64_t step, double wall_time = -1);
   // Pushes buffered records to the OS so a running TensorBoard sees them.
   void flush();
 

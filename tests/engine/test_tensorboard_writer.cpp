@@ -16,119 +16,13 @@
 #include "rafare/core/atomic_file.h"
 #include "rafare/core/error.h"
 #include "rafare/engine/tensorboard_writer.h"
+#include "tests/engine/tensorboard_decoder.h"
 #include "tests/temp_dir.h"
 
 namespace {
 
 using rafare::testing::TempDir;
-
-// --- an independent decoder ---------------------------------------------------
-
-uint32_t ref_crc32c(const unsigned char* p, size_t n) {  // bitwise, no table
-  uint32_t crc = 0xFFFFFFFFu;
-  for (size_t i = 0; i < n; ++i) {
-    crc ^= p[i];
-    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0x82F63B78u & (0u - (crc & 1u)));
-  }
-  return ~crc;
-}
-uint32_t ref_mask(uint32_t c) { return ((c >> 15) | (c << 17)) + 0xa282ead8u; }
-
-uint64_t le64(const unsigned char* p) {
-  uint64_t v = 0;
-  for (int i = 7; i >= 0; --i) v = (v << 8) | p[i];
-  return v;
-}
-uint32_t le32(const unsigned char* p) { return p[0] | (p[1] << 8) | (p[2] << 16) | (uint32_t(p[3]) << 24); }
-
-struct Decoded {
-  double wall_time = 0;
-  int64_t step = 0;
-  std::string file_version;
-  std::vector<std::pair<std::string, float>> values;
-};
-
-struct Pb {
-  const unsigned char* p;
-  const unsigned char* end;
-  uint64_t varint() {
-    uint64_t v = 0;
-    for (int shift = 0;; shift += 7) {
-      if (p >= end || shift > 63) throw std::runtime_error("bad varint");
-      const unsigned char b = *p++;
-      v |= uint64_t(b & 0x7f) << shift;
-      if (!(b & 0x80)) return v;
-    }
-  }
-  std::string bytes() {
-    const uint64_t n = varint();
-    if (uint64_t(end - p) < n) throw std::runtime_error("bad length");
-    std::string s(reinterpret_cast<const char*>(p), n);
-    p += n;
-    return s;
-  }
-};
-
-Decoded decode_event(const std::string& payload) {
-  Decoded d;
-  Pb pb{reinterpret_cast<const unsigned char*>(payload.data()),
-        reinterpret_cast<const unsigned char*>(payload.data()) + payload.size()};
-  while (pb.p < pb.end) {
-    const uint64_t key = pb.varint();
-    const int field = int(key >> 3), wire = int(key & 7);
-    if (field == 1 && wire == 1) {
-      std::memcpy(&d.wall_time, pb.p, 8);
-      pb.p += 8;
-    } else if (field == 2 && wire == 0) {
-      d.step = int64_t(pb.varint());
-    } else if (field == 3 && wire == 2) {
-      d.file_version = pb.bytes();
-    } else if (field == 5 && wire == 2) {
-      const std::string summary = pb.bytes();
-      Pb s{reinterpret_cast<const unsigned char*>(summary.data()),
-           reinterpret_cast<const unsigned char*>(summary.data()) + summary.size()};
-      while (s.p < s.end) {
-        EXPECT_EQ(s.varint(), (1u << 3) | 2u);  // Summary.value
-        const std::string value = s.bytes();
-        Pb v{reinterpret_cast<const unsigned char*>(value.data()),
-             reinterpret_cast<const unsigned char*>(value.data()) + value.size()};
-        std::string tag;
-        float simple = NAN;
-        while (v.p < v.end) {
-          const uint64_t k = v.varint();
-          if (k == ((1u << 3) | 2u)) tag = v.bytes();
-          else if (k == ((2u << 3) | 5u)) {
-            std::memcpy(&simple, v.p, 4);
-            v.p += 4;
-          } else throw std::runtime_error("unexpected Value field " + std::to_string(k));
-        }
-        d.values.emplace_back(tag, simple);
-      }
-    } else {
-      throw std::runtime_error("unexpected Event field " + std::to_string(field));
-    }
-  }
-  return d;
-}
-
-// Every record, checking framing and both CRCs.
-std::vector<Decoded> read_events(const std::string& path) {
-  const std::string bytes = rafare::read_file(path);
-  const auto* p = reinterpret_cast<const unsigned char*>(bytes.data());
-  size_t at = 0;
-  std::vector<Decoded> out;
-  while (at < bytes.size()) {
-    EXPECT_GE(bytes.size() - at, 12u) << "truncated header at " << at;
-    const uint64_t len = le64(p + at);
-    EXPECT_EQ(le32(p + at + 8), ref_mask(ref_crc32c(p + at, 8))) << "length CRC at " << at;
-    EXPECT_GE(bytes.size() - at - 12, len + 4) << "truncated record at " << at;
-    const std::string payload(bytes.data() + at + 12, len);
-    EXPECT_EQ(le32(p + at + 12 + len), ref_mask(ref_crc32c(p + at + 12, len))) << "payload CRC at " << at;
-    out.push_back(decode_event(payload));
-    at += 12 + len + 4;
-  }
-  return out;
-}
+using namespace rafare::testing::tb;
 
 struct Written {
   std::string tag;
@@ -183,6 +77,35 @@ TEST(TensorBoardWriter, CppDecoderReadsBackEveryScalar) {
     ASSERT_EQ(e.values.size(), 1u);
     EXPECT_EQ(e.values[0].first, written[i].tag);
     EXPECT_EQ(e.values[0].second, static_cast<float>(written[i].value));
+  }
+}
+
+TEST(TensorBoardWriter, SessionStartMarkerPurgesLaterStepsAsTensorBoardDoes) {
+  TempDir tmp;
+  {
+    rafare::TensorBoardWriter w(tmp.path("tb"), ".a");
+    for (int64_t step = 1; step <= 8; ++step) w.add_scalar("loss", double(step), step);
+  }
+  {
+    rafare::TensorBoardWriter w(tmp.path("tb"), ".b");  // a resumed process, from step 6
+    w.add_session_start(6, 1700000000.5);
+    for (int64_t step = 6; step <= 10; ++step) w.add_scalar("loss", 100.0 + double(step), step);
+  }
+  std::vector<std::string> files;
+  for (const auto& e : std::filesystem::directory_iterator(tmp.path("tb"))) files.push_back(e.path().string());
+  std::sort(files.begin(), files.end());
+  ASSERT_EQ(files.size(), 2u);
+  const auto events = read_events(files[1]);
+  ASSERT_EQ(events.size(), 7u);  // file_version, START, 5 scalars
+  EXPECT_EQ(events[1].session_status, 1);
+  EXPECT_EQ(events[1].step, 6);
+  EXPECT_EQ(events[1].wall_time, 1700000000.5);
+  EXPECT_TRUE(events[1].values.empty());
+  const auto shown = shown_scalars(tmp.path("tb"));
+  ASSERT_EQ(shown.size(), 10u);
+  for (int64_t step = 1; step <= 10; ++step) {
+    EXPECT_EQ(shown[size_t(step - 1)].step, step);
+    EXPECT_EQ(shown[size_t(step - 1)].value, float(step <= 5 ? step : 100 + step));
   }
 }
 

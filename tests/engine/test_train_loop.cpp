@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "rafare/core/atomic_file.h"
+#include "tests/engine/tensorboard_decoder.h"
 #include "tests/engine/toy_trainer.h"
 #include "tests/expect_error.h"
 #include "tests/temp_dir.h"
@@ -19,6 +20,7 @@ using rafare::testing::ToyOptions;
 using rafare::testing::ToyRun;
 using rafare::testing::ToyTrainer;
 namespace fs = std::filesystem;
+namespace tb = rafare::testing::tb;
 
 class TrainLoop : public ::testing::Test {
  protected:
@@ -93,6 +95,40 @@ TEST_F(TrainLoop, KillAndResumeRepeatsTheUninterruptedLossesExactly) {
   std::vector<int64_t> expected(30);
   for (int64_t i = 0; i < 30; ++i) expected[static_cast<size_t>(i)] = i + 1;
   EXPECT_EQ(iters, expected);
+}
+
+TEST_F(TrainLoop, AResumedRunShowsEachTensorBoardStepOnce) {
+  ToyOptions full_options = options("full");
+  full_options.tensorboard = true;
+  const ToyRun full = run_to_end(full_options);
+
+  ToyOptions o = options("killed");
+  o.tensorboard = true;
+  o.kill_at = 25;  // the last checkpoint is at 20: 21..25 are logged twice
+  ToyRun first, second;
+  {
+    ToyTrainer t(o, &first);
+    EXPECT_THROW(t.train(), std::runtime_error);
+  }
+  o.kill_at = 0;
+  ToyTrainer t(o, &second);
+  t.resume("last");
+  t.train();
+
+  size_t raw = 0;  // without the marker TensorBoard would show these
+  for (const auto& e : fs::directory_iterator(o.work_dir + "/tb"))
+    for (const auto& ev : tb::read_events(e.path().string()))
+      for (const auto& v : ev.values) raw += v.first.find("/mse") != std::string::npos;
+  EXPECT_EQ(raw, 35u);
+  std::vector<int64_t> steps;
+  for (const auto& s : tb::shown_scalars(o.work_dir + "/tb")) {
+    if (s.tag.find("/mse") == std::string::npos) continue;
+    steps.push_back(s.step);
+    EXPECT_EQ(s.value, static_cast<float>(full.losses.at(s.step).at("mse"))) << "step " << s.step;
+  }
+  std::vector<int64_t> expected(30);
+  for (int64_t i = 0; i < 30; ++i) expected[static_cast<size_t>(i)] = i + 1;
+  EXPECT_EQ(steps, expected);
 }
 
 TEST_F(TrainLoop, ResumeFromAStageEndCheckpointStartsTheNextStage) {
