@@ -308,17 +308,23 @@ std::map<std::string, double> RafareTrainer::run_step() {
   return mean_losses(step_normals(b));
 }
 
+at::Tensor RafareTrainer::with_injection(at::Tensor loss) {
+  const auto& f = extras_.inject_nonfinite;
+  if (f && f->stage == stage().name && f->iteration == stage_iter() + 1) return loss + f->value;
+  return loss;
+}
+
 std::map<std::string, double> RafareTrainer::step_base(const PairBatch& b) {
   auto* net = base_net();
   auto& opt = *stage().optimizers[0].optimizer;
   net->filter(b.input);
   const auto preds = net->query(b.points, b.calib);
   const StageConfig& sc = data_.at(stage().name)->config;
-  const at::Tensor loss =
+  const at::Tensor loss = with_injection(
       model_.type == "occupancy"
           ? models::occupancy_loss(preds, b.sdf)
           : models::sdf_loss(preds, b.sdf,
-                             models::SdfLossOptions().kind(models::parse_sdf_loss(sc.loss)).truncation(sc.truncation));
+                             models::SdfLossOptions().kind(models::parse_sdf_loss(sc.loss)).truncation(sc.truncation)));
   opt.zero_grad();
   loss.backward();
   sync_gradients(opt, "the gradient allreduce");
@@ -338,8 +344,8 @@ std::map<std::string, double> RafareTrainer::step_fine(const PairBatch& b) {
   fine_->train();
   fine_->filter(b.input);
   const StageConfig& sc = data_.at(stage().name)->config;
-  const at::Tensor loss = models::sdf_loss(fine_->query(b.points, b.calib), target,
-                                           models::SdfLossOptions().kind(models::parse_sdf_loss(sc.loss)));
+  const at::Tensor loss = with_injection(models::sdf_loss(fine_->query(b.points, b.calib), target,
+                                                          models::SdfLossOptions().kind(models::parse_sdf_loss(sc.loss))));
   opt.zero_grad();
   loss.backward();
   sync_gradients(opt, "the gradient allreduce");
@@ -407,6 +413,7 @@ std::map<std::string, double> RafareTrainer::step_normals(const PairBatch& batch
       vgg += g_vgg.item<double>();
     }
   }
+  loss_g = with_injection(loss_g);
   opt_g.zero_grad();
   loss_g.backward();
   sync_gradients(opt_g, "the generators' gradient allreduce");

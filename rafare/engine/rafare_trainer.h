@@ -48,6 +48,15 @@ struct RafareTrainerExtras {
   // has the writing hooks (logs, TensorBoard, checkpoints, validation and its
   // meshes) and the others wait for it there (DistSyncHook).
   std::shared_ptr<dist::DistGroup> dist;
+  // Fault injection for tests: `value` (NaN or +-Inf) is added to the loss
+  // tensor of stage `stage` at its 1-based iteration `iteration`, before the
+  // backward pass, so the step runs the real path with a non-finite loss.
+  struct NonFiniteInjection {
+    std::string stage;
+    int64_t iteration = 0;
+    double value = 0;
+  };
+  std::optional<NonFiniteInjection> inject_nonfinite;
 };
 
 class RafareTrainer : public TrainerBase {
@@ -76,6 +85,7 @@ class RafareTrainer : public TrainerBase {
   std::map<std::string, double> step_fine(const PairBatch& b);
   std::map<std::string, double> step_normals(const PairBatch& b);
   void write_val_meshes(const std::string& stage);
+  at::Tensor with_injection(at::Tensor loss);  // extras.inject_nonfinite, where due
   // Distributed runs: the mean over ranks of each gradient of `opt`'s
   // parameters, and of the step's losses (no-ops in one process).
   void sync_gradients(torch::optim::Optimizer& opt, const std::string& what);

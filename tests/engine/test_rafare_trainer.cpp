@@ -8,7 +8,10 @@
 
 #include <torch/csrc/jit/serialization/pickle.h>
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
+#include <limits>
 #include <fstream>
 #include <numeric>
 
@@ -143,6 +146,49 @@ TEST(RafareTrainer, AllThreeStagesRunWithCheckpointsLogsAndMeshes) {
   for (auto& e : fs::directory_iterator(work.path("run/tb"))) events += 1;
   EXPECT_EQ(meshes, 2) << "one val mesh at the end of base and one of fine";
   EXPECT_EQ(events, 1);
+}
+
+// A NaN or Inf loss in any stage of the real trainer stops the run at once,
+// naming stage, iteration and loss; the last good checkpoint and `last` stay.
+TEST(RafareTrainer, ANonFiniteLossInAnyStageStopsAndKeepsTheLastGoodCheckpoint) {
+  rafare::testing::TempDir work("rafare_trainer_nonfinite");
+  struct Case {
+    const char* stage;
+    double value;
+    const char* printed;
+    const char* last_good;  // checkpoints every 2 iterations; 4 per stage
+  };
+  const double inf = std::numeric_limits<double>::infinity();
+  for (const Case& c : {Case{"base", std::nan(""), "nan", "ckpt_0000000002_base.pt"},
+                        Case{"fine", inf, "inf", "ckpt_0000000006_fine.pt"},
+                        Case{"normals", -inf, "-inf", "ckpt_0000000010_normals.pt"}}) {
+    SCOPED_TRACE(c.stage);
+    const std::string dir = work.path(c.stage);
+    RafareTrainerExtras extras = quiet();
+    extras.inject_nonfinite = RafareTrainerExtras::NonFiniteInjection{c.stage, 3, c.value};
+    RafareTrainer t(quick(dir, {"train.base.max_iters=4", "train.fine.max_iters=4", "train.normals.max_iters=4",
+                                "train.checkpoint_period=2", "train.val_period=0"}),
+                    extras);
+    std::string message;
+    try {
+      t.train();
+      ADD_FAILURE() << "expected a NonFiniteLossError";
+    } catch (const NonFiniteLossError& e) {
+      message = e.what();
+    }
+    for (const std::string& part : {std::string("'loss' = ") + c.printed, std::string("stage '") + c.stage + "'",
+                                    std::string("iteration 3 of 4"), std::string(c.last_good)})
+      EXPECT_NE(message.find(part), std::string::npos) << part << " not in: " << message;
+    EXPECT_EQ(read_file(dir + "/checkpoints/last"), std::string(c.last_good) + "\n");
+    std::vector<std::string> files;
+    for (const auto& e : fs::directory_iterator(dir + "/checkpoints"))
+      if (e.path().extension() == ".pt") files.push_back(e.path().filename().string());
+    std::sort(files.begin(), files.end());
+    ASSERT_FALSE(files.empty());
+    EXPECT_EQ(files.back(), c.last_good) << "nothing is saved after the bad step";
+    EXPECT_EQ(read_checkpoint_state(dir + "/checkpoints/" + c.last_good).stage, c.stage);
+    EXPECT_NE(read_file(dir + "/logs/train.log").find("ERROR: non-finite loss"), std::string::npos);
+  }
 }
 
 // The normals stage with model.normals.lambda_vgg: the perceptual loss is
