@@ -42,3 +42,12 @@ if(RAFARE_WITH_TORCH)
   add_dependencies(test_train_train_program train)
   add_dependencies(test_eval_reconstructor rafare)  # runs the built `rafare reconstruct`
 endif()
+
+# tools/chaos_train.sh with 3 kills (a step, a checkpoint write, a validation)
+# on its small staged run: the weights after the resumes are the uninterrupted
+# run's, bit for bit. The full 20-kill figure is in README.
+if(RAFARE_WITH_TORCH)
+  add_test(NAME chaos_train.three_kills
+           COMMAND ${PROJECT_SOURCE_DIR}/tools/chaos_train.sh --kills 3 --bin ${PROJECT_BINARY_DIR}/bin)
+  set_tests_properties(chaos_train.three_kills PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+endif()

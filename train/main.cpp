@@ -11,6 +11,7 @@
 // under torchrun or srun) reads its rank from the environment
 // (rafare/dist/dist_env.h) and joins the others through c10d. Rank 0 alone
 // writes the work dir.
+#include <csignal>
 #include <ATen/Parallel.h>
 #include <CLI/CLI.hpp>
 
@@ -20,6 +21,7 @@
 #include <optional>
 #include <thread>
 
+#include "rafare/core/atomic_file.h"
 #include "rafare/core/config.h"
 #include "rafare/core/error.h"
 #include "rafare/core/rafare_schema.h"
@@ -32,6 +34,9 @@
 #include "rafare/engine/work_dir_lock.h"
 
 int main(int argc, char** argv) {
+  // Past a file size limit (ulimit -f) a write then fails with EFBIG and a
+  // message naming the file, as on a full disk, instead of killing the program.
+  std::signal(SIGXFSZ, SIG_IGN);
   std::string config_path, work_dir, load_from, resume_path;
   bool resume = false;
   std::vector<std::string> overrides;
@@ -123,6 +128,12 @@ int main(int argc, char** argv) {
     std::optional<rafare::WorkDirLock> lock;
     if (writer) {
       lock.emplace(dir);
+      // What a killed run left mid-write; no one else writes here now.
+      int stale = 0;
+      for (const char* sub : {"checkpoints", "meshes"})
+        stale += rafare::remove_stale_temporaries((std::filesystem::path(dir) / sub).string());
+      if (stale > 0)
+        std::fprintf(stderr, "train: removed %d temporary file(s) a killed run left in %s\n", stale, dir.c_str());
       config.save((std::filesystem::path(dir) / "config.yaml").string());
       std::fprintf(stderr, "train: %s -> %s (%d threads, device %s%s)\n", config_path.c_str(), dir.c_str(), threads,
                    trainer.device().str().c_str(),

@@ -1,4 +1,5 @@
 // `rafare COMMAND ...`: the project's command-line tool. Only main catches.
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
@@ -25,6 +26,9 @@ static void usage() {
 }
 
 int main(int argc, char** argv) {
+  // Past a file size limit (ulimit -f) a write then fails with EFBIG and a
+  // message naming the file, as on a full disk, instead of killing the program.
+  std::signal(SIGXFSZ, SIG_IGN);
   try {
     std::vector<char*> args(argv, argv + argc);
     int threads = 0;

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <regex>
 #include <fstream>
 #include <sstream>
 
@@ -21,12 +22,15 @@ std::string temporary_path_for(const std::string& path) {
   return path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
 }
 
-void fsync_path(const std::string& path) {
-  int fd = ::open(path.c_str(), O_RDONLY);
-  if (fd >= 0) {
-    ::fsync(fd);
-    ::close(fd);
-  }
+// fsync of a file or folder; false (errno set) when it fails.
+bool fsync_path(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return false;
+  const bool ok = ::fsync(fd) == 0;
+  const int err = errno;
+  ::close(fd);
+  errno = err;
+  return ok;
 }
 
 }  // namespace
@@ -42,13 +46,35 @@ void write_atomically(const std::string& path,
     throw;
   }
   if (!std::filesystem::exists(tmp)) throw Error("internal: writer of '" + path + "' wrote nothing");
-  fsync_path(tmp);
+  if (!fsync_path(tmp)) {
+    const std::string why = std::strerror(errno);
+    std::error_code ec;
+    std::filesystem::remove(tmp, ec);
+    throw Error("cannot write '" + path + "': flushing '" + tmp + "' to disk failed: " + why);
+  }
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
     const std::string why = std::strerror(errno);
     std::error_code ec;
     std::filesystem::remove(tmp, ec);
     throw Error("cannot write '" + path + "': " + why);
   }
+  std::string dir = std::filesystem::path(path).parent_path().string();
+  if (dir.empty()) dir = ".";
+  // Folders that refuse fsync (some network file systems: EINVAL) keep the
+  // rename without the guarantee; other failures are real.
+  if (!fsync_path(dir) && errno != EINVAL && errno != EACCES && errno != EBADF)
+    throw Error("cannot write '" + path + "': fsync of its folder failed: " + std::strerror(errno));
+}
+
+int remove_stale_temporaries(const std::string& dir) {
+  static const std::regex temporary(".*\\.tmp\\.[0-9]+\\.[0-9]+");
+  std::error_code ec;
+  if (!std::filesystem::is_directory(dir, ec)) return 0;
+  int removed = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir, ec))
+    if (std::regex_match(e.path().filename().string(), temporary) && std::filesystem::remove_all(e.path(), ec) > 0)
+      ++removed;
+  return removed;
 }
 
 void write_file_atomically(const std::string& path, const std::string& bytes) {

@@ -58,18 +58,34 @@ std::vector<std::pair<std::string, at::Tensor>> state_entries(const torch::nn::M
 // instead of built in memory: pickle_save holds the whole file in a growing
 // vector (up to twice its size while it reallocates) beside the tensors, which
 // for the paper-size normals checkpoint (4.6 GB) exhausts a 24 GB machine.
+// Throws rafare::Error with strerror of the first failed write (a full disk);
+// the file is then incomplete and the caller removes it.
 void write_pickle_archive(const c10::IValue& value, std::ostream* out) {
   std::vector<char> pickle_bytes;  // the object graph only; tensor data goes in records
   torch::jit::Pickler pickler([&](const char* p, size_t n) { pickle_bytes.insert(pickle_bytes.end(), p, p + n); });
   pickler.protocol();
   pickler.pushIValue(value);
   pickler.stop();
-  caffe2::serialize::PyTorchStreamWriter writer([out](const void* data, size_t n) -> size_t {
-    out->write(static_cast<const char*>(data), static_cast<std::streamsize>(n));
-    return *out ? n : 0;
+  // After a failed write the writer is told every byte went out: reporting
+  // the shortfall makes PyTorchStreamWriter throw from its destructor, which
+  // ends the program (std::terminate) instead of raising an error.
+  int write_errno = 0;
+  caffe2::serialize::PyTorchStreamWriter writer([out, &write_errno](const void* data, size_t n) -> size_t {
+    if (write_errno == 0) {
+      errno = 0;
+      out->write(static_cast<const char*>(data), static_cast<std::streamsize>(n));
+      if (!*out) write_errno = errno != 0 ? errno : EIO;
+    }
+    return n;
   });
   torch::jit::writeArchiveAndTensors("data", pickle_bytes.data(), pickle_bytes.size(), pickler.tensorData(), writer);
   writer.writeEndOfFile();
+  if (write_errno == 0) {
+    errno = 0;
+    out->flush();
+    if (!*out) write_errno = errno != 0 ? errno : EIO;
+  }
+  if (write_errno != 0) throw Error(std::strerror(write_errno));
 }
 
 std::string tensor_bytes(const at::Tensor& t) {
@@ -314,10 +330,17 @@ std::string CheckpointManager::save(const Checkpoint& ck) {
   write_atomically(path, [&](const std::string& tmp) {
     std::ofstream out(tmp, std::ios::binary);
     if (!out) throw Error("cannot open '" + tmp + "' for writing: " + std::strerror(errno));
-    write_pickle_archive(root, &out);
-    out.flush();
-    if (!out) throw Error("cannot write checkpoint '" + tmp + "': " + std::strerror(errno));
-    out.close();
+    std::string failure;
+    try {
+      write_pickle_archive(root, &out);
+      out.close();
+      if (!out) failure = std::strerror(errno != 0 ? errno : EIO);
+    } catch (const Error& e) {
+      failure = e.what();
+    }
+    if (!failure.empty())
+      throw Error("cannot write checkpoint '" + path + "': " + failure +
+                  " (is the disk full?); the previous checkpoints and 'last' are unchanged");
     if (fault_) fault_("temp_written");
   });
   if (fault_) fault_("renamed");

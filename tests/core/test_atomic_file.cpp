@@ -127,3 +127,18 @@ TEST(AtomicFile, ConcurrentReadersNeverSeeAPartialFile) {
   EXPECT_EQ(bad.load(), 0);
   EXPECT_EQ(d.entries(), std::vector<std::string>{"shared.txt"});
 }
+
+TEST(AtomicFile, StaleTemporariesOfAKilledWriterAreRemoved) {
+  TempDir tmp;
+  const std::string dir = tmp.path("ckpt");
+  fs::create_directories(dir + "/folder.tmp.12.3");
+  for (const char* name : {"a.pt.tmp.123.0", "b.tmp.7.11", "keep.pt", "keep.tmp", "keep.tmp.x.1", "last"})
+    std::ofstream(dir + "/" + name) << "x";
+  EXPECT_EQ(remove_stale_temporaries(dir), 3);
+  std::vector<std::string> left;
+  for (const auto& e : fs::directory_iterator(dir)) left.push_back(e.path().filename().string());
+  std::sort(left.begin(), left.end());
+  EXPECT_EQ(left, (std::vector<std::string>{"keep.pt", "keep.tmp", "keep.tmp.x.1", "last"}));
+  EXPECT_EQ(remove_stale_temporaries(tmp.path("missing")), 0);
+}
+

@@ -5,6 +5,7 @@
 // one run per work dir (a lock a killed run does not leave stuck).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <thread>
@@ -116,6 +117,41 @@ TEST(TrainProgram, LoadFromTakesAFileItsLastPointerOrARunFolder) {
   EXPECT_EQ(r.exit_code(), 1) << r.out;
   EXPECT_TRUE(r.has("shape")) << r.out;
   EXPECT_TRUE(r.has("backbone.conv1.weight")) << r.out;
+}
+
+// A write that fails midway (the file size limit of `prlimit --fsize` gives
+// EFBIG, as a full disk gives ENOSPC) stops the run with a message naming the
+// checkpoint; the previous checkpoint, `last` and the folder stay as they
+// were. A temporary file a killed run left is removed at the next start.
+TEST(TrainProgram, AFailedCheckpointWriteKeepsThePreviousOneAndLast) {
+  rafare::testing::TempDir dir("rafare_train_program_full");
+  const std::string w = dir.path("run");
+  ASSERT_EQ(train("--work-dir " + w + " data.root=" + dataset_root() + kBase).exit_code(), 0);
+  const std::string ck = w + "/checkpoints/ckpt_0000000004_base.pt";
+  const std::string bytes = rafare::read_file(ck);
+  std::ofstream(w + "/checkpoints/ckpt_0000000006_base.pt.tmp.99999.0") << "left by a killed run";
+  const char* bin = std::getenv("RAFARE_BIN");
+  Result r;
+  r.out = run_command("cd " + fs::temp_directory_path().string() + " && prlimit --fsize=" +
+                          std::to_string(bytes.size() / 2) + " " + std::string(bin ? bin : RAFARE_BINARY_DIR "/bin") +
+                          "/train --config " RAFARE_SOURCE_DIR "/configs/quick.yaml --work-dir " + w +
+                          " --resume data.root=" + dataset_root() + kBase + " train.base.max_iters=6",
+                      &r.status);
+  EXPECT_EQ(r.exit_code(), 1) << r.out;
+  EXPECT_TRUE(r.has("removed 1 temporary file(s) a killed run left")) << r.out;
+  EXPECT_TRUE(r.has("cannot write checkpoint '" + w + "/checkpoints/ckpt_0000000006_base.pt': File too large")) << r.out;
+  EXPECT_TRUE(r.has("the previous checkpoints and 'last' are unchanged")) << r.out;
+  EXPECT_FALSE(r.has("terminate called")) << r.out;
+  EXPECT_EQ(rafare::read_file(w + "/checkpoints/last"), "ckpt_0000000004_base.pt\n");
+  EXPECT_EQ(rafare::read_file(ck), bytes);
+  std::vector<std::string> files;
+  for (const auto& e : fs::directory_iterator(w + "/checkpoints")) files.push_back(e.path().filename().string());
+  std::sort(files.begin(), files.end());
+  EXPECT_EQ(files, (std::vector<std::string>{"ckpt_0000000002_base.pt", "ckpt_0000000004_base.pt", "last"}));
+  // With room again the run resumes from the last good checkpoint and finishes.
+  r = train("--work-dir " + w + " --resume data.root=" + dataset_root() + kBase + " train.base.max_iters=6");
+  EXPECT_EQ(r.exit_code(), 0) << r.out;
+  EXPECT_TRUE(r.has("resuming from " + ck)) << r.out;
 }
 
 TEST(TrainProgram, BadKeysValuesAndHelp) {
