@@ -73,6 +73,12 @@ void declare_stage_keys(Schema& s, const std::string& stage, const std::string& 
       .add_int(p + "max_iters", 0, "iterations of the " + what + " stage; 0 = epochs x batches per epoch",
                Range::at_least(0))
       .add_int(p + "batch_size", d.batch_size, "images per batch", Range::at_least(1))
+      .add_int(p + "accumulate", 1,
+               "micro-batches per step (gradient accumulation, mmengine's accumulative_counts): each rank's "
+               "batch is split into this many equal parts, each through forward and backward on its own, and "
+               "one optimizer step follows; the same update up to float summation order, at the activation "
+               "memory of one part",
+               Range::at_least(1))
       .add_int(p + "points", d.points, "query points per image; 0 = data.points_per_item", Range::at_least(0))
       .add_float(p + "uniform_fraction", 0.0,
                  "fraction of the points drawn uniformly in the cube with their exact SDF from mesh.obj "

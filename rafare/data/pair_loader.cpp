@@ -39,6 +39,20 @@ torch::Tensor stack(const std::vector<PairSample>& samples, const char* field,
 
 }  // namespace
 
+PairBatch slice_batch(const PairBatch& b, int64_t begin, int64_t end) {
+  if (begin < 0 || end <= begin || end > b.size())
+    throw Error("slice_batch: items [" + std::to_string(begin) + ", " + std::to_string(end) + ") of a batch of " +
+                std::to_string(b.size()));
+  PairBatch s;
+  for (at::Tensor PairBatch::*field :
+       {&PairBatch::input, &PairBatch::image, &PairBatch::mask, &PairBatch::parsing, &PairBatch::points,
+        &PairBatch::sdf, &PairBatch::sdf_box, &PairBatch::normal_front, &PairBatch::normal_back, &PairBatch::calib,
+        &PairBatch::augmentation, &PairBatch::index})
+    if ((b.*field).defined()) s.*field = (b.*field).slice(0, begin, end);
+  s.ids.assign(b.ids.begin() + begin, b.ids.begin() + end);
+  return s;
+}
+
 PairBatch collate(const std::vector<PairSample>& samples) {
   if (samples.empty()) throw Error("collate: empty batch, expected at least one sample");
   PairBatch b;

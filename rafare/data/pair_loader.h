@@ -49,6 +49,10 @@ struct PairBatch {
 // Throws rafare::Error naming the sample and field whose shape or dtype differs.
 PairBatch collate(const std::vector<PairSample>& samples);
 
+// Items [begin, end) of a batch (views of its tensors; undefined fields stay
+// undefined). Throws rafare::Error unless 0 <= begin < end <= b.size().
+PairBatch slice_batch(const PairBatch& b, int64_t begin, int64_t end);
+
 struct PairCollate : torch::data::transforms::BatchTransform<std::vector<PairSample>, PairBatch> {
   PairBatch apply_batch(std::vector<PairSample> samples) override { return collate(samples); }
 };

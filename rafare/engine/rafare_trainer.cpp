@@ -134,6 +134,11 @@ RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
       throw Error("train." + sc.name + ".batch_size = " + std::to_string(sc.batch_size) +
                   " is the global batch and must divide by the world size " + std::to_string(world) +
                   " (each rank takes batch_size / world)");
+    if ((sc.batch_size / world) % sc.accumulate != 0)
+      throw Error("train." + sc.name + ".accumulate = " + std::to_string(sc.accumulate) + " does not divide the " +
+                  std::to_string(sc.batch_size / world) + " images each rank takes per step (train." + sc.name +
+                  ".batch_size = " + std::to_string(sc.batch_size) + " over " + std::to_string(world) +
+                  " process(es)); pick a divisor");
     auto d = std::make_unique<StageData>();
     d->config = sc;
     PairDatasetOptions o = pair_dataset_options_from_config(config, config.get_string("data.train_split"));
@@ -168,6 +173,9 @@ RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
       else
         stage.notes.push_back("no discriminators (model.normals.gan = false): L1 regression of the normal maps");
     }
+    if (sc.accumulate > 1)
+      stage.notes.push_back("gradient accumulation: " + std::to_string(sc.accumulate) + " micro-batches of " +
+                            std::to_string(sc.batch_size / world / sc.accumulate) + " image(s) per step");
     add_stage(std::move(stage));
     data_[sc.name] = std::move(d);
   }
@@ -303,10 +311,23 @@ PairBatch RafareTrainer::next_batch(StageData& d) {
 std::map<std::string, double> RafareTrainer::run_step() {
   StageData& d = *data_.at(stage().name);
   const PairBatch b = next_batch(d);
-  if (d.config.name == "base") return mean_losses(step_base(b));
-  if (d.config.name == "fine") return mean_losses(step_fine(b));
-  return mean_losses(step_normals(b));
+  std::vector<PairBatch> parts;
+  const int64_t k = d.config.accumulate, n = b.size() / k;
+  if (k == 1) parts.push_back(b);
+  else
+    for (int64_t i = 0; i < k; ++i) parts.push_back(slice_batch(b, i * n, (i + 1) * n));
+  if (d.config.name == "base") return mean_losses(step_base(parts));
+  if (d.config.name == "fine") return mean_losses(step_fine(parts));
+  return mean_losses(step_normals(parts));
 }
+
+namespace {
+// A micro-batch's share of the step's loss: of K equal parts each mean loss
+// counts 1/K, so the summed gradients are the whole batch's.
+at::Tensor share(const at::Tensor& loss, size_t parts) {
+  return parts == 1 ? loss : loss / static_cast<double>(parts);
+}
+}  // namespace
 
 at::Tensor RafareTrainer::with_injection(at::Tensor loss) {
   const auto& f = extras_.inject_nonfinite;
@@ -314,43 +335,51 @@ at::Tensor RafareTrainer::with_injection(at::Tensor loss) {
   return loss;
 }
 
-std::map<std::string, double> RafareTrainer::step_base(const PairBatch& b) {
+std::map<std::string, double> RafareTrainer::step_base(const std::vector<PairBatch>& parts) {
   auto* net = base_net();
   auto& opt = *stage().optimizers[0].optimizer;
-  net->filter(b.input);
-  const auto preds = net->query(b.points, b.calib);
   const StageConfig& sc = data_.at(stage().name)->config;
-  const at::Tensor loss = with_injection(
-      model_.type == "occupancy"
-          ? models::occupancy_loss(preds, b.sdf)
-          : models::sdf_loss(preds, b.sdf,
-                             models::SdfLossOptions().kind(models::parse_sdf_loss(sc.loss)).truncation(sc.truncation)));
   opt.zero_grad();
-  loss.backward();
+  double total = 0;
+  for (const PairBatch& b : parts) {
+    net->filter(b.input);
+    const auto preds = net->query(b.points, b.calib);
+    const at::Tensor loss = with_injection(
+        model_.type == "occupancy"
+            ? models::occupancy_loss(preds, b.sdf)
+            : models::sdf_loss(preds, b.sdf,
+                               models::SdfLossOptions().kind(models::parse_sdf_loss(sc.loss)).truncation(sc.truncation)));
+    share(loss, parts.size()).backward();
+    total += loss.item<double>();
+  }
   sync_gradients(opt, "the gradient allreduce");
   opt.step();
-  return {{"loss", loss.item<double>()}};
+  return {{"loss", total / static_cast<double>(parts.size())}};
 }
 
-std::map<std::string, double> RafareTrainer::step_fine(const PairBatch& b) {
-  at::Tensor base_pred;
-  if (model_.hierarchy.fine_target() == models::FineTarget::kReleasedResidual) {
-    torch::NoGradGuard no_grad;
-    base_net()->filter(b.input);
-    base_pred = base_net()->query(b.points, b.calib).back();
-  }
-  const at::Tensor target = models::fine_target(b.sdf, b.sdf_box, base_pred, model_.hierarchy);
+std::map<std::string, double> RafareTrainer::step_fine(const std::vector<PairBatch>& parts) {
   auto& opt = *stage().optimizers[0].optimizer;
-  fine_->train();
-  fine_->filter(b.input);
   const StageConfig& sc = data_.at(stage().name)->config;
-  const at::Tensor loss = with_injection(models::sdf_loss(fine_->query(b.points, b.calib), target,
-                                                          models::SdfLossOptions().kind(models::parse_sdf_loss(sc.loss))));
+  fine_->train();
   opt.zero_grad();
-  loss.backward();
+  double total = 0;
+  for (const PairBatch& b : parts) {
+    at::Tensor base_pred;
+    if (model_.hierarchy.fine_target() == models::FineTarget::kReleasedResidual) {
+      torch::NoGradGuard no_grad;
+      base_net()->filter(b.input);
+      base_pred = base_net()->query(b.points, b.calib).back();
+    }
+    const at::Tensor target = models::fine_target(b.sdf, b.sdf_box, base_pred, model_.hierarchy);
+    fine_->filter(b.input);
+    const at::Tensor loss = with_injection(models::sdf_loss(fine_->query(b.points, b.calib), target,
+                                                            models::SdfLossOptions().kind(models::parse_sdf_loss(sc.loss))));
+    share(loss, parts.size()).backward();
+    total += loss.item<double>();
+  }
   sync_gradients(opt, "the gradient allreduce");
   opt.step();
-  return {{"loss", loss.item<double>()}};
+  return {{"loss", total / static_cast<double>(parts.size())}};
 }
 
 // The normal nets' view of a batch: image, normal maps and face mask at
@@ -366,68 +395,85 @@ PairBatch normal_view(const PairBatch& in, int64_t r) {
   return b;
 }
 
-std::map<std::string, double> RafareTrainer::step_normals(const PairBatch& batch) {
-  const PairBatch b = normal_view(batch, model_.normal_resolution);
+std::map<std::string, double> RafareTrainer::step_normals(const std::vector<PairBatch>& parts) {
   const bool gan = static_cast<bool>(disc_front_);
   auto& opt_g = *stage().optimizers[0].optimizer;
   const int64_t n_layers = model_.discriminator.n_layers();
-  at::Tensor loss_g = at::zeros({}, b.image.options()), loss_d = at::zeros({}, b.image.options());
-  double g_gan_sum = 0, fm = 0, l1 = 0, dl = 0, vgg = 0;
+  const double k = static_cast<double>(parts.size());
+  std::vector<PairBatch> views;
+  for (const PairBatch& p : parts) views.push_back(normal_view(p, model_.normal_resolution));
+  // The masked L1 is normalised by the face pixels of the whole step: over
+  // ranks (their mean) and micro-batches (1/K each), so that the mean of the
+  // parts' losses is the global batch's loss and their summed, rank-averaged
+  // gradient its gradient.
+  std::optional<double> l1_denominator;
+  if (extras_.dist || parts.size() > 1) {
+    double count = 0;
+    for (const PairBatch& b : views) count += b.mask.sum().item<double>() * static_cast<double>(b.normal_front.size(1));
+    if (extras_.dist)
+      count = extras_.dist->allreduce_mean(std::vector<double>{count}, "the face-pixel count of stage 'normals', "
+                                                                      "iteration " + std::to_string(stage_iter() + 1))[0];
+    l1_denominator = count / k;
+  }
+  opt_g.zero_grad();
+  if (gan) stage().optimizers[1].optimizer->zero_grad();
+  double total = 0, g_gan_sum = 0, fm = 0, l1 = 0, dl = 0, vgg = 0;
   struct Side {
     nn::LocalEnhancer& g;
     nn::MultiscaleDiscriminator& d;
-    const at::Tensor& real;
+    at::Tensor PairBatch::*real;
   };
-  // Distributed: the masked L1 is normalised by the global batch's face pixels
-  // (their mean over ranks), so that the mean of the ranks' losses is the
-  // global batch's loss and their mean gradient its gradient.
-  std::optional<double> l1_denominator;
-  if (extras_.dist)
-    l1_denominator = extras_.dist->allreduce_mean(std::vector<double>{b.mask.sum().item<double>() * static_cast<double>(b.normal_front.size(1))},
-                                                  "the face-pixel count of stage 'normals', iteration " +
-                                                      std::to_string(stage_iter() + 1))[0];
-  for (Side s : {Side{normal_front_, disc_front_, b.normal_front}, Side{normal_back_, disc_back_, b.normal_back}}) {
-    s.g->train();
-    const at::Tensor fake = s.g->forward(b.image);
-    const at::Tensor g_l1 = model_.lambda_l1 * nn::l1_normal_loss(fake, s.real, b.mask, l1_denominator);
-    loss_g = loss_g + g_l1;
-    l1 += g_l1.item<double>();
-    if (gan) {
-      s.d->train();
-      const auto pred_fake_d = s.d->forward(at::cat({b.image, fake.detach()}, 1));
-      const auto pred_real = s.d->forward(at::cat({b.image, s.real}, 1));
-      const at::Tensor d_loss = 0.5 * (nn::lsgan_loss(pred_fake_d, false) + nn::lsgan_loss(pred_real, true));
-      const auto pred_fake = s.d->forward(at::cat({b.image, fake}, 1));
-      const at::Tensor g_gan = nn::lsgan_loss(pred_fake, true);
-      nn::ScaleFeatures real_detached = pred_real;
-      for (auto& scale : real_detached)
-        for (auto& f : scale) f = f.detach();
-      const at::Tensor g_fm = nn::feature_matching_loss(pred_fake, real_detached, n_layers, model_.lambda_feat);
-      loss_g = loss_g + g_gan + g_fm;
-      loss_d = loss_d + d_loss;
-      g_gan_sum += g_gan.item<double>(), fm += g_fm.item<double>(), dl += d_loss.item<double>();
+  for (const PairBatch& b : views) {
+    at::Tensor loss_g = at::zeros({}, b.image.options()), loss_d = at::zeros({}, b.image.options());
+    for (Side s : {Side{normal_front_, disc_front_, &PairBatch::normal_front},
+                   Side{normal_back_, disc_back_, &PairBatch::normal_back}}) {
+      const at::Tensor& real = b.*s.real;
+      s.g->train();
+      const at::Tensor fake = s.g->forward(b.image);
+      const at::Tensor g_l1 = model_.lambda_l1 * nn::l1_normal_loss(fake, real, b.mask, l1_denominator);
+      loss_g = loss_g + g_l1;
+      l1 += g_l1.item<double>();
+      if (gan) {
+        s.d->train();
+        const auto pred_fake_d = s.d->forward(at::cat({b.image, fake.detach()}, 1));
+        const auto pred_real = s.d->forward(at::cat({b.image, real}, 1));
+        const at::Tensor d_loss = 0.5 * (nn::lsgan_loss(pred_fake_d, false) + nn::lsgan_loss(pred_real, true));
+        // The generators' adversarial pass: gradients reach the generator
+        // through the discriminator, never the discriminator's own weights
+        // (they accumulate its loss alone, across micro-batches).
+        for (auto& p : s.d->parameters()) p.set_requires_grad(false);
+        const auto pred_fake = s.d->forward(at::cat({b.image, fake}, 1));
+        for (auto& p : s.d->parameters()) p.set_requires_grad(true);
+        const at::Tensor g_gan = nn::lsgan_loss(pred_fake, true);
+        nn::ScaleFeatures real_detached = pred_real;
+        for (auto& scale : real_detached)
+          for (auto& f : scale) f = f.detach();
+        const at::Tensor g_fm = nn::feature_matching_loss(pred_fake, real_detached, n_layers, model_.lambda_feat);
+        loss_g = loss_g + g_gan + g_fm;
+        loss_d = loss_d + d_loss;
+        g_gan_sum += g_gan.item<double>(), fm += g_fm.item<double>(), dl += d_loss.item<double>();
+      }
+      if (vgg_) {
+        const at::Tensor g_vgg = vgg_->forward(fake, real);  // lambda_vgg inside
+        loss_g = loss_g + g_vgg;
+        vgg += g_vgg.item<double>();
+      }
     }
-    if (vgg_) {
-      const at::Tensor g_vgg = vgg_->forward(fake, s.real);  // lambda_vgg inside
-      loss_g = loss_g + g_vgg;
-      vgg += g_vgg.item<double>();
-    }
+    loss_g = with_injection(loss_g);
+    share(loss_g, parts.size()).backward();
+    total += loss_g.item<double>();
+    if (gan) share(loss_d, parts.size()).backward();
   }
-  loss_g = with_injection(loss_g);
-  opt_g.zero_grad();
-  loss_g.backward();
   sync_gradients(opt_g, "the generators' gradient allreduce");
   opt_g.step();
-  std::map<std::string, double> losses{{"loss", loss_g.item<double>()}, {"g_l1", l1}};
+  std::map<std::string, double> losses{{"loss", total / k}, {"g_l1", l1 / k}};
   if (gan) {
     auto& opt_d = *stage().optimizers[1].optimizer;
-    opt_d.zero_grad();
-    loss_d.backward();
     sync_gradients(opt_d, "the discriminators' gradient allreduce");
     opt_d.step();
-    losses["g_gan"] = g_gan_sum, losses["g_feat"] = fm, losses["d"] = dl;
+    losses["g_gan"] = g_gan_sum / k, losses["g_feat"] = fm / k, losses["d"] = dl / k;
   }
-  if (vgg_) losses["g_vgg"] = vgg;
+  if (vgg_) losses["g_vgg"] = vgg / k;
   return losses;
 }
 

@@ -12,6 +12,11 @@
 //            loss when model.normals.lambda_vgg > 0, with the torchvision
 //            weights of model.normals.vgg_weights; the stage's log says which).
 //
+// train.<stage>.accumulate = K splits each rank's batch into K equal
+// micro-batches, each through forward and backward alone, before one
+// optimizer step: the update of the whole batch (up to float summation order)
+// at a K-th of its activation memory.
+//
 // Checkpoint module names (also the export bundle's file names): base, fine,
 // normal_front, normal_back, disc_front, disc_back; only those of enabled
 // stages exist (the discriminators only with model.normals.gan). Each stage has its own loader (batch size, points per item),
@@ -81,9 +86,11 @@ class RafareTrainer : public TrainerBase {
  private:
   struct StageData;
   PairBatch next_batch(StageData& data);
-  std::map<std::string, double> step_base(const PairBatch& b);
-  std::map<std::string, double> step_fine(const PairBatch& b);
-  std::map<std::string, double> step_normals(const PairBatch& b);
+  // One optimizer step over the micro-batches of train.<stage>.accumulate
+  // (one part when it is 1): each part's loss / K backward, then the step.
+  std::map<std::string, double> step_base(const std::vector<PairBatch>& parts);
+  std::map<std::string, double> step_fine(const std::vector<PairBatch>& parts);
+  std::map<std::string, double> step_normals(const std::vector<PairBatch>& parts);
   void write_val_meshes(const std::string& stage);
   at::Tensor with_injection(at::Tensor loss);  // extras.inject_nonfinite, where due
   // Distributed runs: the mean over ranks of each gradient of `opt`'s

@@ -23,6 +23,7 @@ StageConfig stage_config_from(const Config& c, const std::string& stage) {
   s.epochs = c.get_int(p + "epochs");
   s.max_iters = c.get_int(p + "max_iters");
   s.batch_size = c.get_int(p + "batch_size");
+  s.accumulate = c.get_int(p + "accumulate");
   s.points = c.get_int(p + "points");
   if (s.points == 0 && c.has("data.points_per_item")) s.points = c.get_int("data.points_per_item");
   s.uniform_fraction = c.get_float(p + "uniform_fraction");

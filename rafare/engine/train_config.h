@@ -23,6 +23,7 @@ struct StageConfig {
   std::string name;  // "base", "fine", "normals"
   bool enabled = true;
   int64_t epochs = 1, max_iters = 0, batch_size = 1, points = 0;
+  int64_t accumulate = 1;       // micro-batches per optimizer step
   double uniform_fraction = 0;  // of the points: uniform in the cube, SDF from mesh.obj
   double uniform_clamp = 0;     // > 0: their SDF clamped to +-this
   double surface_fraction = 0;  // of the points: on mesh.obj's surface + N(0, surface_sigma) (PIFu)

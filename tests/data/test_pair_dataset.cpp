@@ -622,6 +622,21 @@ TEST_F(PairDatasetTest, CollateStacksEveryField) {
   EXPECT_NE(error_of([] { collate({}); }).find("empty batch"), std::string::npos);
 }
 
+TEST_F(PairDatasetTest, SliceBatchIsTheBatchOfThoseSamples) {
+  write_dataset(root_, make_ids(3));
+  PairDataset ds(opts(100));
+  const PairBatch b = collate({ds.get(2), ds.get(0), ds.get(1)});
+  const PairBatch s = slice_batch(b, 1, 3), whole = collate({ds.get(0), ds.get(1)});
+  EXPECT_EQ(s.ids, whole.ids);
+  for (at::Tensor PairBatch::*f : {&PairBatch::input, &PairBatch::image, &PairBatch::mask, &PairBatch::parsing,
+                                   &PairBatch::points, &PairBatch::sdf, &PairBatch::sdf_box, &PairBatch::normal_front,
+                                   &PairBatch::normal_back, &PairBatch::calib, &PairBatch::augmentation,
+                                   &PairBatch::index})
+    EXPECT_TRUE(torch::equal(s.*f, whole.*f));
+  EXPECT_NE(error_of([&] { slice_batch(b, 2, 4); }).find("items [2, 4) of a batch of 3"), std::string::npos);
+  EXPECT_NE(error_of([&] { slice_batch(b, 1, 1); }).find("items [1, 1)"), std::string::npos);
+}
+
 TEST_F(PairDatasetTest, LoaderVisitsEverySampleOncePerEpochInSeededOrder) {
   write_dataset(root_, make_ids(7));
   auto o = opts(50);

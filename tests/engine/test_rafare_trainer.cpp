@@ -148,6 +148,56 @@ TEST(RafareTrainer, AllThreeStagesRunWithCheckpointsLogsAndMeshes) {
   EXPECT_EQ(events, 1);
 }
 
+// train.<stage>.accumulate: a batch of 4 as 2 x 2 (2 as 2 x 1 in the
+// normals stage) makes the update of the whole batch in every stage; float64,
+// so that only summation order can differ.
+TEST(RafareTrainer, GradientAccumulationMakesTheWholeBatchsUpdate) {
+  at::set_num_threads(1);
+  rafare::testing::TempDir work("rafare_trainer_accumulate");
+  const std::vector<std::string> o{"train.base.max_iters=4", "train.fine.max_iters=3", "train.normals.max_iters=3",
+                                   "train.normals.batch_size=2", "train.checkpoint_period=0", "train.val_period=0",
+                                   "runtime.deterministic=true", "runtime.dtype=float64"};
+  std::vector<std::string> acc = o;
+  for (const char* k : {"train.base.accumulate=2", "train.fine.accumulate=2", "train.normals.accumulate=2"})
+    acc.push_back(k);
+  RafareTrainer whole(quick(work.path("whole"), o), quiet()), parts(quick(work.path("parts"), acc), quiet());
+  EXPECT_EQ(parts.stages()[0].notes.back(), "gradient accumulation: 2 micro-batches of 2 image(s) per step");
+  EXPECT_EQ(parts.stages()[2].notes.back(), "gradient accumulation: 2 micro-batches of 1 image(s) per step");
+  auto rw = std::make_shared<LossRecorder>(), rp = std::make_shared<LossRecorder>();
+  whole.register_hook(rw);
+  parts.register_hook(rp);
+  whole.train();
+  parts.train();
+  ASSERT_EQ(rw->losses.size(), 10u);
+  ASSERT_EQ(rp->losses.size(), 10u);
+  for (size_t i = 0; i < 10; ++i)
+    for (const auto& [k, v] : rw->losses[i])
+      EXPECT_NEAR(rp->losses[i].at(k), v, 1e-9 * std::max(1.0, std::abs(v))) << k << " at iteration " << i + 1;
+  const auto mw = whole.checkpoint_modules(), mp = parts.checkpoint_modules();
+  for (const auto& [name, m] : mw) {
+    double d2 = 0, n2 = 0;
+    const auto pw = m->named_parameters(), pp = mp.at(name)->named_parameters();
+    for (const auto& item : pw) {
+      d2 += (item.value() - pp[item.key()]).pow(2).sum().item<double>();
+      n2 += item.value().pow(2).sum().item<double>();
+    }
+    EXPECT_LT(std::sqrt(d2 / n2), 1e-9) << name;
+  }
+  at::set_num_threads(2);
+}
+
+TEST(RafareTrainer, AnAccumulationThatDoesNotDivideTheBatchIsAnErrorNamingTheKeys) {
+  rafare::testing::TempDir work("rafare_trainer_accumulate_bad");
+  try {
+    RafareTrainer t(quick(work.path("w"), {"train.base.batch_size=4", "train.base.accumulate=3"}), quiet());
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("train.base.accumulate = 3 does not divide the 4 images"), std::string::npos) << m;
+    EXPECT_NE(m.find("train.base.batch_size = 4"), std::string::npos) << m;
+  }
+}
+
 // A NaN or Inf loss in any stage of the real trainer stops the run at once,
 // naming stage, iteration and loss; the last good checkpoint and `last` stay.
 TEST(RafareTrainer, ANonFiniteLossInAnyStageStopsAndKeepsTheLastGoodCheckpoint) {
