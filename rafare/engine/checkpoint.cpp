@@ -5,9 +5,6 @@
 #include <ATen/ops/from_blob.h>
 #include <torch/nn/module.h>
 #include <torch/optim/optimizer.h>
-#include <caffe2/serialize/inline_container.h>
-#include <torch/csrc/jit/serialization/export.h>
-#include <torch/csrc/jit/serialization/pickler.h>
 #include <torch/serialize.h>
 
 #include <algorithm>
@@ -21,6 +18,7 @@
 #include <sstream>
 
 #include "rafare/core/atomic_file.h"
+#include "rafare/engine/pickle_file.h"
 #include "rafare/core/error.h"
 
 namespace fs = std::filesystem;
@@ -54,44 +52,7 @@ std::vector<std::pair<std::string, at::Tensor>> state_entries(const torch::nn::M
   return out;
 }
 
-// torch::pickle_save's format (the zip torch.load reads), streamed to `out`
-// instead of built in memory: pickle_save holds the whole file in a growing
-// vector (up to twice its size while it reallocates) beside the tensors, which
-// for the paper-size normals checkpoint (4.6 GB) exhausts a 24 GB machine.
-// Throws rafare::Error with strerror of the first failed write (a full disk);
-// the file is then incomplete and the caller removes it.
-void write_pickle_archive(const c10::IValue& value, std::ostream* out) {
-  std::vector<char> pickle_bytes;  // the object graph only; tensor data goes in records
-  torch::jit::Pickler pickler([&](const char* p, size_t n) { pickle_bytes.insert(pickle_bytes.end(), p, p + n); });
-  pickler.protocol();
-  pickler.pushIValue(value);
-  pickler.stop();
-  // After a failed write the writer is told every byte went out: reporting
-  // the shortfall makes PyTorchStreamWriter throw from its destructor, which
-  // ends the program (std::terminate) instead of raising an error.
-  int write_errno = 0;
-  caffe2::serialize::PyTorchStreamWriter writer([out, &write_errno](const void* data, size_t n) -> size_t {
-    if (write_errno == 0) {
-      errno = 0;
-      out->write(static_cast<const char*>(data), static_cast<std::streamsize>(n));
-      if (!*out) write_errno = errno != 0 ? errno : EIO;
-    }
-    return n;
-  });
-  torch::jit::writeArchiveAndTensors("data", pickle_bytes.data(), pickle_bytes.size(), pickler.tensorData(), writer);
-  writer.writeEndOfFile();
-  if (write_errno == 0) {
-    errno = 0;
-    out->flush();
-    if (!*out) write_errno = errno != 0 ? errno : EIO;
-  }
-  if (write_errno != 0) throw Error(std::strerror(write_errno));
-}
 
-std::string tensor_bytes(const at::Tensor& t) {
-  const at::Tensor c = t.to(at::kCPU).contiguous();
-  return std::string(static_cast<const char*>(c.data_ptr()), static_cast<size_t>(c.numel()));
-}
 
 // --- reading ---------------------------------------------------------------
 
@@ -101,13 +62,13 @@ struct FileReader {
 
   explicit FileReader(const std::string& p) : path(p) {
     if (!fs::is_regular_file(path)) throw Error("checkpoint '" + path + "' does not exist or is not a file");
-    const std::string bytes = read_file(path);
+    // Streamed (pickle_file.h): a 4.6 GB checkpoint costs its tensors, not
+    // three copies of its bytes.
     c10::IValue v;
     try {
-      v = torch::pickle_load(std::vector<char>(bytes.begin(), bytes.end()));
-    } catch (const std::exception& e) {
-      throw Error("checkpoint '" + path + "' is corrupt or truncated (" + std::to_string(bytes.size()) +
-                  " bytes): " + first_line(e.what()));
+      v = read_pickle_file(path);
+    } catch (const Error& e) {
+      throw Error("checkpoint " + std::string(e.what()));
     }
     if (!v.isGenericDict()) throw Error("'" + path + "' is not a rafare checkpoint (its top level is not a dict)");
     root = v.toGenericDict();
@@ -295,6 +256,13 @@ std::string CheckpointManager::save(const Checkpoint& ck) {
     // the tensor would hold the optimizer state three times (Adam's is twice
     // the parameters: gigabytes for the pix2pixHD nets).
     auto buffer = std::make_shared<std::vector<uint8_t>>();
+    // Reserved up front (3x the parameters: Adam with amsgrad's state, which
+    // covers RMSprop's): a growing vector would hold its old and new blocks
+    // at each reallocation. Pages never written are never resident.
+    size_t param_bytes = 0;
+    for (const auto& g : opt->param_groups())
+      for (const auto& p : g.params()) param_bytes += p.numel() * p.element_size();
+    buffer->reserve(3 * param_bytes + (1u << 20));
     archive.save_to([&](const void* data, size_t n) -> size_t {
       const auto* p = static_cast<const uint8_t*>(data);
       buffer->insert(buffer->end(), p, p + n);
@@ -332,7 +300,7 @@ std::string CheckpointManager::save(const Checkpoint& ck) {
     if (!out) throw Error("cannot open '" + tmp + "' for writing: " + std::strerror(errno));
     std::string failure;
     try {
-      write_pickle_archive(root, &out);
+      write_pickle_stream(root, out);
       out.close();
       if (!out) failure = std::strerror(errno != 0 ? errno : EIO);
     } catch (const Error& e) {
@@ -411,7 +379,7 @@ std::string CheckpointManager::load(const std::string& path_or_last, Checkpoint&
   FileReader r(path);
   CheckpointState state = r.state();
 
-  const GenericDict modules = r.dict("modules");
+  GenericDict modules = r.dict("modules");
   for (const auto& e : modules)
     if (!target.modules.count(e.key().toStringRef()))
       throw Error("checkpoint '" + path + "' has module '" + e.key().toStringRef() + "', which the trainer lacks");
@@ -424,12 +392,20 @@ std::string CheckpointManager::load(const std::string& path_or_last, Checkpoint&
       WeightsLoadReport unused;
       load_module(path, name, it->value().toGenericDict(), *m, /*strict=*/true, copy, unused);
     }
+  // Each part is dropped from the file's dict once it is in place, so that
+  // the peak stays near the checkpoint's size on top of the model.
+  modules.clear();
 
-  const GenericDict optimizers = r.dict("optimizers");
+  GenericDict optimizers = r.dict("optimizers");
+  for (const auto& e : optimizers)
+    if (!target.optimizers.count(e.key().toStringRef()))
+      throw Error("checkpoint '" + path + "' has optimizer '" + e.key().toStringRef() + "', which the trainer lacks");
   for (const auto& [name, opt] : target.optimizers) {
     auto it = optimizers.find(name);
     if (it == optimizers.end()) throw Error("checkpoint '" + path + "' has no optimizer '" + name + "'");
-    const std::string bytes = tensor_bytes(it->value().toTensor());
+    // The archive is read in place from the file's uint8 tensor (no copy);
+    // the optimizer's state then holds the tensors the archive made.
+    const at::Tensor bytes = it->value().toTensor().contiguous();
     c10::optional<c10::Device> device;
     for (const auto& g : opt->param_groups())
       if (!g.params().empty()) {
@@ -438,16 +414,14 @@ std::string CheckpointManager::load(const std::string& path_or_last, Checkpoint&
       }
     try {
       torch::serialize::InputArchive archive;
-      archive.load_from(bytes.data(), bytes.size(), device);
+      archive.load_from(static_cast<const char*>(bytes.data_ptr()), static_cast<size_t>(bytes.numel()), device);
       opt->load(archive);
     } catch (const c10::Error& e) {
       throw Error("checkpoint '" + path + "': optimizer '" + name +
                   "' does not fit (different parameters or optimizer type?): " + first_line(e.what()));
     }
+    (void)optimizers.erase(name);
   }
-  for (const auto& e : optimizers)
-    if (!target.optimizers.count(e.key().toStringRef()))
-      throw Error("checkpoint '" + path + "' has optimizer '" + e.key().toStringRef() + "', which the trainer lacks");
   target.state = std::move(state);
   return path;
 }

@@ -15,6 +15,7 @@
 #include <sstream>
 
 #include "rafare/core/atomic_file.h"
+#include "rafare/core/process_memory.h"
 
 namespace fs = std::filesystem;
 
@@ -48,6 +49,19 @@ std::string losses_text(const std::map<std::string, double>& losses) {
   std::string t;
   for (const auto& [k, v] : losses) t += " " + k + " " + fmt_num(v);
   return t;
+}
+
+// What the first iteration of a stage in this process cost, so that a user
+// knows at once what the run will: "base: first iteration 4.21 s, peak memory
+// 3.2 GiB (18.1 GiB more available); 1499 more at that rate: about 01:45:10".
+std::string first_step_text(TrainerBase& t, double seconds) {
+  char peak[32], avail[32];
+  const int64_t left = t.stage().max_iters - t.completed_stage_iters();
+  std::ostringstream s;
+  s << t.stage().name << ": first iteration " << fmt_num(seconds) << " s, peak memory "
+    << format_bytes(peak_resident_bytes(), peak) << " (" << format_bytes(available_memory_bytes(), avail)
+    << " more available); " << left << " more at that rate: about " << fmt_duration(seconds * static_cast<double>(left));
+  return s.str();
 }
 
 std::string timestamp() {
@@ -106,6 +120,7 @@ void LoggingHook::log(const std::string& line) {
 void LoggingHook::before_stage(TrainerBase& t) {
   last_time_ = std::chrono::steady_clock::now();
   last_iter_ = t.iter();
+  first_logged_ = false;
   log("stage '" + t.stage().name + "' (" + std::to_string(t.stage_index() + 1) + "/" +
       std::to_string(t.stages().size()) + "): iterations " + std::to_string(t.stage_iter() + 1) + ".." +
       std::to_string(t.stage().max_iters) + ", " + std::to_string(t.stage().iters_per_epoch) + " per epoch");
@@ -114,6 +129,10 @@ void LoggingHook::before_stage(TrainerBase& t) {
 
 void LoggingHook::after_step(TrainerBase& t) {
   const int64_t done = t.completed_iters();
+  if (done == last_iter_ + 1 && !first_logged_) {
+    first_logged_ = true;
+    log(first_step_text(t, std::chrono::duration<double>(std::chrono::steady_clock::now() - last_time_).count()));
+  }
   if (!due(period_, done) && !last_of_stage(t)) return;
   const auto now = std::chrono::steady_clock::now();
   const double per_iter =
@@ -281,6 +300,10 @@ std::string ProgressBarHook::line(TrainerBase& t, bool bar) const {
 
 void ProgressBarHook::after_step(TrainerBase& t) {
   const bool end = last_of_stage(t);
+  if (t.completed_stage_iters() == start_iter_ + 1) {
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+    *out_ << first_step_text(t, seconds) << "\n" << std::flush;
+  }
   if (tty_) {
     const auto now = std::chrono::steady_clock::now();
     if (!end && drawn_ && now - last_draw_ < std::chrono::milliseconds(100)) return;

@@ -54,6 +54,7 @@ class LoggingHook : public Hook {
   std::ofstream text_, jsonl_;
   std::chrono::steady_clock::time_point last_time_;
   int64_t last_iter_ = 0;
+  bool first_logged_ = false;  // the stage's first iteration in this process (time, memory) is logged
 };
 
 // Scalars to <work_dir>/tb/events.out.tfevents.*: "<stage>/<loss>",
@@ -117,7 +118,10 @@ class ValidationHook : public Hook {
 // A console progress bar per stage on `out` (stderr by default): bar,
 // iteration, it/s, the losses and ETA, redrawn in place at most 10 times a
 // second on a terminal; without a terminal, a plain line every `period`
-// iterations and at the stage end.
+// iterations and at the stage end. The first iteration of each stage in this
+// process prints a line of its own with its time, the process's peak memory,
+// the memory still available and the stage's ETA at that rate (LoggingHook
+// writes the same line to train.log).
 class ProgressBarHook : public Hook {
  public:
   // `tty`: nullopt detects it (isatty on stderr when out is std::cerr).

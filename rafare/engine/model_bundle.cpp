@@ -21,6 +21,7 @@
 #include <sstream>
 
 #include "rafare/core/atomic_file.h"
+#include "rafare/engine/pickle_file.h"
 #include "rafare/core/config.h"
 #include "rafare/core/error.h"
 #include "rafare/core/rafare_schema.h"
@@ -58,23 +59,11 @@ Entries state_entries(const torch::nn::Module& m) {
   return out;
 }
 
-std::vector<char> read_bytes(const std::string& path) {
-  const std::string s = read_file(path);
-  return std::vector<char>(s.begin(), s.end());
-}
-
 // A torch.save-compatible {key: tensor} dict, written atomically.
 void write_state_dict(const std::string& path, const Entries& entries) {
   c10::Dict<std::string, at::Tensor> d;
   for (const auto& [k, t] : entries) d.insert(k, t.detach().to(at::kCPU).contiguous());
-  const std::vector<char> bytes = torch::jit::pickle_save(c10::IValue(d));
-  try {
-    write_file_atomically(path, std::string(bytes.begin(), bytes.end()));
-  } catch (const Error&) {
-    throw;
-  } catch (const std::exception& e) {
-    throw Error("cannot write '" + path + "': " + first_line(e.what()));
-  }
+  write_pickle_file(path, c10::IValue(d));  // streamed: no copy of the file's bytes in memory
 }
 
 Entries entries_of(const GenericDict& d, const std::string& where) {
@@ -157,7 +146,7 @@ ExportReport export_bundle(const std::string& checkpoint, const std::string& out
   const CheckpointState state = read_checkpoint_state(checkpoint);  // checks the file, naming it
   GenericDict modules(c10::StringType::get(), c10::AnyType::get());
   try {
-    const c10::IValue root = torch::jit::pickle_load(read_bytes(checkpoint));
+    const c10::IValue root = read_pickle_file(checkpoint);
     const GenericDict d = root.toGenericDict();
     auto it = d.find("modules");
     if (it == d.end() || !it->value().isGenericDict())

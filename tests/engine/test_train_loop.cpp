@@ -315,9 +315,18 @@ TEST_F(TrainLoop, TensorBoardAndProgressOutput) {
   EXPECT_NE(out.find(" mse "), std::string::npos);
   EXPECT_NE(out.find(" ETA "), std::string::npos);
   EXPECT_EQ(out.find('\r'), std::string::npos);
+  // And the first iteration of each stage at once, with its time and memory.
+  for (const char* stage : {"warm", "tune"}) {
+    const size_t at = out.find(std::string(stage) + ": first iteration ");
+    ASSERT_NE(at, std::string::npos) << out;
+    const std::string line = out.substr(at, out.find('\n', at) - at);
+    EXPECT_NE(line.find(" s, peak memory "), std::string::npos) << line;
+    EXPECT_NE(line.find("iB ("), std::string::npos) << line;
+    EXPECT_NE(line.find(" more available); 14 more at that rate: about 00:00"), std::string::npos) << line;
+  }
   int n = 0;
   for (char c : out) n += c == '\n';
-  EXPECT_EQ(n, 6);
+  EXPECT_EQ(n, 8);
 }
 
 TEST_F(TrainLoop, StageValidation) {
