@@ -18,6 +18,14 @@ endif()
 option(RAFARE_WITH_TORCH "Build the torch layers (data loader, nets, trainer)" ON)
 option(RAFARE_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(RAFARE_BUILD_BENCHMARKS "Build the benchmark programs" ON)
+option(RAFARE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer (tools/sanitize.sh)" OFF)
+if(RAFARE_SANITIZE)
+  # Any finding ends the program with a report (UBSan does not recover), so a
+  # test or corpus case fails on it. Programs then use the sanitizer's malloc,
+  # not jemalloc (cmake/rafare.cmake).
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g1)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)

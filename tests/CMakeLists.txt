@@ -51,3 +51,12 @@ if(RAFARE_WITH_TORCH)
            COMMAND ${PROJECT_SOURCE_DIR}/tools/chaos_train.sh --kills 3 --bin ${PROJECT_BINARY_DIR}/bin)
   set_tests_properties(chaos_train.three_kills PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
 endif()
+
+# The malformed-input corpus (tests/corpus/malformed_inputs.sh): every file
+# kind a command reads, broken, and bad options; each a clean refusal.
+# tools/sanitize.sh runs it against the sanitizer build instead.
+if(NOT RAFARE_SANITIZE)
+  add_test(NAME corpus.malformed_inputs
+           COMMAND ${PROJECT_SOURCE_DIR}/tests/corpus/malformed_inputs.sh ${PROJECT_BINARY_DIR}/bin)
+  set_tests_properties(corpus.malformed_inputs PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900)
+endif()

@@ -1,8 +1,16 @@
 #!/usr/bin/env bash
 # Builds everything (running the setup when needed) and runs the whole test
-# suite through ctest. Extra arguments go to ctest (e.g. -R geometry).
+# suite through ctest, then tools/sanitize.sh. Extra arguments go to ctest
+# (e.g. -R geometry) and skip the sanitizer pass.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ./tools/setup.sh
-cd build
-ctest --output-on-failure -j2 "$@"
+start=$(date +%s)
+(cd build && ctest --output-on-failure -j2 "$@")
+echo "test.sh: the suite took $(( $(date +%s) - start )) s"
+# CI also runs the torch-free layers and the malformed-input corpus under
+# ASan + UBSan (docs/reliability.md); RAFARE_SANITIZE=0 skips it, and so do
+# ctest arguments (a filtered run).
+if [[ "${RAFARE_SANITIZE:-1}" != 0 && $# -eq 0 ]]; then
+  ./tools/sanitize.sh
+fi

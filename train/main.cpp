@@ -126,6 +126,10 @@ int main(int argc, char** argv) {
     // Rank 0 alone writes the work dir, so it alone holds its lock, taken
     // before anything is written there.
     std::optional<rafare::WorkDirLock> lock;
+    // A run that fails before its first step in a work dir it created takes
+    // the folder away again: nothing half-written is left.
+    const bool fresh_dir = writer && !std::filesystem::exists(dir);
+    try {
     if (writer) {
       lock.emplace(dir);
       // What a killed run left mid-write; no one else writes here now.
@@ -134,7 +138,6 @@ int main(int argc, char** argv) {
         stale += rafare::remove_stale_temporaries((std::filesystem::path(dir) / sub).string());
       if (stale > 0)
         std::fprintf(stderr, "train: removed %d temporary file(s) a killed run left in %s\n", stale, dir.c_str());
-      config.save((std::filesystem::path(dir) / "config.yaml").string());
       std::fprintf(stderr, "train: %s -> %s (%d threads, device %s%s)\n", config_path.c_str(), dir.c_str(), threads,
                    trainer.device().str().c_str(),
                    env.distributed() ? (", " + std::to_string(env.world_size) + " processes, " +
@@ -155,6 +158,16 @@ int main(int argc, char** argv) {
       const std::string from =
           trainer.resume(resume_path.empty() ? "last" : rafare::resolve_checkpoint_path(resume_path));
       if (writer) std::fprintf(stderr, "train: resuming from %s\n", from.c_str());
+    }
+    // Only now: a resume or --load-from that fails leaves the old config.yaml.
+    if (writer) config.save((std::filesystem::path(dir) / "config.yaml").string());
+    } catch (...) {
+      if (fresh_dir) {
+        lock.reset();
+        std::error_code ec;
+        std::filesystem::remove_all(dir, ec);
+      }
+      throw;
     }
     trainer.train();
     if (extras.dist) extras.dist->finish();

@@ -63,7 +63,7 @@ void write_render(const std::string& path, const bm::EvalCase& c, const std::vec
                   const std::vector<std::string>& pred_paths) {
   std::vector<cv::Mat> panels;
   if (!c.image_path.empty()) {
-    const cv::Mat image = cv::imread(c.image_path, cv::IMREAD_COLOR);
+    const cv::Mat image = rafare::render::read_image(c.image_path, cv::IMREAD_COLOR);
     if (!image.empty())
       panels.push_back(label(rafare::render::resize_square(rafare::render::center_square(image), kPanel,
                                                            rafare::render::ResizeMode::kImage),
@@ -93,7 +93,7 @@ std::pair<double, double> normal_angles(const rafare::eval::Reconstruction& r, c
   const at::Tensor* pred[2] = {&r.normal_front, &r.normal_back};
   const char* files[2] = {"normal_front.png", "normal_back.png"};
   for (int side = 0; side < 2; ++side) {
-    const cv::Mat png = cv::imread((fs::path(sample) / files[side]).string(), cv::IMREAD_COLOR);
+    const cv::Mat png = rafare::render::read_image((fs::path(sample) / files[side]).string(), cv::IMREAD_COLOR);
     if (png.empty()) return {-1, -1};
     const int64_t s = pred[side]->size(-1);
     cv::Mat small = png;
@@ -245,8 +245,8 @@ int run_evaluate(int argc, char** argv) {
       const std::string sample = fs::path(c.gt_path).parent_path().string();
       const std::string target = (fs::path(pred_dir) / (c.id + ".obj")).string();
       try {
-        const cv::Mat image = cv::imread((fs::path(sample) / "image.png").string(), cv::IMREAD_COLOR);
-        const cv::Mat parsing = cv::imread((fs::path(sample) / "parsing.png").string(), cv::IMREAD_UNCHANGED);
+        const cv::Mat image = rafare::render::read_image((fs::path(sample) / "image.png").string(), cv::IMREAD_COLOR);
+        const cv::Mat parsing = rafare::render::read_image((fs::path(sample) / "parsing.png").string(), cv::IMREAD_UNCHANGED);
         if (image.empty() || parsing.empty() || parsing.type() != CV_8UC1)
           throw Error(sample + ": image.png or parsing.png missing or unreadable");
         using rafare::render::ResizeMode;
@@ -255,7 +255,7 @@ int run_evaluate(int argc, char** argv) {
           for (auto [name, map] : {std::pair{"normal_front.png", &oc.normal_front},
                                    std::pair{"normal_back.png", &oc.normal_back}}) {
             const std::string file = (fs::path(sample) / name).string();
-            const cv::Mat png = cv::imread(file, cv::IMREAD_COLOR);
+            const cv::Mat png = rafare::render::read_image(file, cv::IMREAD_COLOR);
             if (png.empty()) throw Error(file + ": missing or unreadable (--gt-normals needs the sample's normal maps)");
             *map = rafare::decode_normal_map(png).unsqueeze(0);
           }

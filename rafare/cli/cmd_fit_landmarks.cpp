@@ -11,6 +11,7 @@
 #include "rafare/core/error.h"
 #include "rafare/face/morphable_model.h"
 #include "rafare/geometry/mesh_io.h"
+#include "rafare/render/image_io.h"
 #include "rafare/render/pose.h"
 #include "rafare/synth/bilinear_face_model.h"
 #include "rafare/synth/fitted_face.h"
@@ -46,7 +47,7 @@ int run_fit_landmarks(int argc, char** argv) {
   fo.lambda_expression = fo.lambda_identity;
   if (image.empty() == (size == 0)) throw Error("give one of --image and --size");
   if (!image.empty()) {
-    const cv::Mat im = cv::imread(image, cv::IMREAD_COLOR);
+    const cv::Mat im = rafare::render::read_image(image, cv::IMREAD_COLOR);
     if (im.empty()) throw Error("cannot read --image '" + image + "'");
     if (im.rows != im.cols) throw Error("--image '" + image + "' is not square");
     size = im.cols;

@@ -14,9 +14,11 @@
 
 #include "rafare/cli/command.h"
 #include "rafare/core/error.h"
+#include "rafare/core/labels.h"
 #include "rafare/engine/synth_nets.h"
 #include "rafare/eval/reconstructor.h"
 #include "rafare/geometry/mesh_io.h"
+#include "rafare/render/image_io.h"
 #include "rafare/render/image_resize.h"
 
 namespace {
@@ -52,13 +54,21 @@ void run_one(rafare::eval::Reconstructor& rec, const Job& job, const rafare::eva
     throw Error("image '" + job.image +
                 "': a face parsing is required: --parsing P.png (CelebAMask-HQ labels 0..18, 8-bit) or --parser CKPT "
                 "(a parsing network: rafare train-synth --task parsing, or rafare import --map bisenet)");
-  const cv::Mat image = cv::imread(job.image, cv::IMREAD_COLOR);
+  const cv::Mat image = rafare::render::read_image(job.image, cv::IMREAD_COLOR);
   if (image.empty()) throw Error("cannot read image '" + job.image + "' (expected a PNG or JPEG)");
   const cv::Mat parsing = job.parsing.empty() ? parser->parse(rafare::render::center_square(image).clone())
-                                              : cv::imread(job.parsing, cv::IMREAD_UNCHANGED);
+                                              : rafare::render::read_image(job.parsing, cv::IMREAD_UNCHANGED);
   if (parsing.empty()) throw Error("cannot read parsing map '" + job.parsing + "'");
   if (parsing.type() != CV_8UC1)
     throw Error("parsing map '" + job.parsing + "': expected an 8-bit single-channel PNG of labels 0..18");
+  if (!job.parsing.empty()) {
+    cv::Point at;
+    double top = 0;
+    cv::minMaxLoc(parsing, nullptr, &top, nullptr, &at);
+    if (top > rafare::kNumLabels - 1)
+      throw Error("parsing map '" + job.parsing + "': label " + std::to_string(static_cast<int>(top)) + " at row " +
+                  std::to_string(at.y) + ", column " + std::to_string(at.x) + "; expected CelebAMask-HQ ids 0..18");
+  }
   if (parsing.size() != rafare::render::center_square(image).size() && parsing.size() != image.size())
     throw Error("parsing map '" + job.parsing + "' is " + std::to_string(parsing.cols) + "x" +
                 std::to_string(parsing.rows) + " but image '" + job.image + "' is " + std::to_string(image.cols) + "x" +

@@ -8,6 +8,7 @@
 #include "rafare/cli/command.h"
 #include "rafare/core/error.h"
 #include "rafare/geometry/mesh_io.h"
+#include "rafare/render/image_io.h"
 #include "rafare/render/pose.h"
 #include "rafare/render/renderer.h"
 
@@ -36,11 +37,13 @@ int run_render(int argc, char** argv) {
     return app.exit(e);
   }
 
+  rafare::geometry::TriangleMesh loaded = rafare::geometry::read_mesh(mesh_path);
+  if (loaded.faces.empty()) throw rafare::Error("mesh '" + mesh_path + "' has no faces: nothing to render");
   const rafare::geometry::TriangleMesh mesh =
-      rafare::render::rotated(rafare::geometry::read_mesh(mesh_path), rafare::render::head_rotation(yaw, pitch, roll));
+      rafare::render::rotated(std::move(loaded), rafare::render::head_rotation(yaw, pitch, roll));
   rafare::render::RenderOptions opt;
   if (!texture_path.empty()) {
-    cv::Mat tex = cv::imread(texture_path, cv::IMREAD_COLOR);
+    cv::Mat tex = rafare::render::read_image(texture_path, cv::IMREAD_COLOR);
     if (tex.empty()) throw rafare::Error("cannot read texture '" + texture_path + "' (expected an image OpenCV can decode)");
     opt.texture = tex;
   }

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "rafare/cli/command.h"
+#include "rafare/core/error.h"
 #include "rafare/core/threads.h"
 #ifdef RAFARE_WITH_TORCH
 #include <ATen/Parallel.h>
@@ -33,7 +34,15 @@ int main(int argc, char** argv) {
     std::vector<char*> args(argv, argv + argc);
     int threads = 0;
     if (args.size() > 2 && std::string(args[1]) == "--threads") {
-      threads = std::stoi(args[2]);
+      const std::string t = args[2];
+      size_t used = 0;
+      try {
+        threads = std::stoi(t, &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      if (used != t.size() || threads < 0)
+        throw rafare::Error("--threads '" + t + "': expected a count >= 0 (0: all cores)");
       args.erase(args.begin() + 1, args.begin() + 3);
     }
     threads = rafare::set_thread_count(threads);

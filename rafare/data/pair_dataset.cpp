@@ -115,7 +115,7 @@ cv::Mat read_png(const std::string& path, int channels, int64_t res, render::Res
   try {
     m = cv::imread(path, cv::IMREAD_UNCHANGED);
   } catch (const cv::Exception& e) {
-    throw Error(path + ": cannot decode the PNG: " + e.what());
+    throw Error(path + ": cannot decode the PNG: " + e.err);
   }
   if (m.empty()) throw Error(path + ": cannot decode the PNG (corrupt, truncated or not an image)");
   if (m.depth() != CV_8U)

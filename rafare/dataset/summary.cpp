@@ -14,6 +14,7 @@
 #include "rafare/core/error.h"
 #include "rafare/core/npy.h"
 #include "rafare/core/labels.h"
+#include "rafare/render/image_io.h"
 
 namespace fs = std::filesystem;
 
@@ -67,7 +68,7 @@ std::string summarize_dataset(const std::string& root_str) {
         throw Error("'" + (dir / "sdf_samples.npy").string() + "': expected float32 [N, 5], found " + a.descr + " " +
                     shape_string(a.shape));
       samples_total += a.shape[0];
-      const cv::Mat parsing = cv::imread((dir / "parsing.png").string(), cv::IMREAD_UNCHANGED);
+      const cv::Mat parsing = rafare::render::read_image((dir / "parsing.png").string(), cv::IMREAD_UNCHANGED);
       if (parsing.empty() || parsing.type() != CV_8UC1)
         throw Error("'" + (dir / "parsing.png").string() + "': expected an 8-bit single-channel PNG");
       for (int r = 0; r < parsing.rows; ++r)

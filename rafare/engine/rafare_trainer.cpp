@@ -151,7 +151,12 @@ RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
     d->dataset = std::make_unique<PairDataset>(o);
     d->loader = std::make_unique<PairDataLoader>(make_data_loader(
         *d->dataset, static_cast<size_t>(sc.batch_size / world), workers, true, seed + 17, true, shard));
-    const auto ipe = static_cast<int64_t>(std::max<size_t>(1, d->loader->batches_per_epoch()));
+    if (d->loader->batches_per_epoch() == 0)
+      throw Error("train." + sc.name + ".batch_size = " + std::to_string(sc.batch_size) + " is more than the " +
+                  std::to_string(*d->dataset->size()) + " sample(s) of split '" +
+                  config.get_string("data.train_split") + "' in data.root = '" + config.get_string("data.root") +
+                  "' (a step takes a full batch); lower the batch size or use a larger dataset");
+    const auto ipe = static_cast<int64_t>(d->loader->batches_per_epoch());
     Stage stage;
     stage.name = sc.name;
     stage.iters_per_epoch = ipe;

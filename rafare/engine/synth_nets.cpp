@@ -22,6 +22,7 @@
 #include "rafare/engine/model_bundle.h"
 #include "rafare/nn/bisenet.h"
 #include "rafare/nn/pix2pixhd.h"
+#include "rafare/render/image_io.h"
 #include "rafare/render/image_resize.h"
 #include "rafare/render/renderer.h"
 #include "rafare/synth/face_render.h"
@@ -81,7 +82,7 @@ std::vector<Example> read_examples(const std::string& data, int resolution) {
   if (files.empty()) throw Error("train-synth: --data '" + data + "' has no training image");
   std::vector<Example> out;
   for (const auto& [img, lab] : files) {
-    const cv::Mat i = cv::imread(img, cv::IMREAD_COLOR), l = cv::imread(lab, cv::IMREAD_UNCHANGED);
+    const cv::Mat i = rafare::render::read_image(img, cv::IMREAD_COLOR), l = rafare::render::read_image(lab, cv::IMREAD_UNCHANGED);
     if (i.empty()) throw Error(img + ": cannot read the image");
     if (l.empty() || l.type() != CV_8U || l.size() != i.size())
       throw Error(lab + ": missing, or not an 8-bit label map of its image's size");

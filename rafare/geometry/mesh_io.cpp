@@ -253,8 +253,32 @@ TriangleMesh read_ply(const std::string& path) {
 
 // ---------------------------------------------------------------- OBJ reader
 
+namespace {
+
+// tinyobjloader reads a coordinate it cannot parse ("nan", "1e999", "x") as
+// 0 or Inf without a word: every vertex line is checked first.
+void check_obj_vertices(const std::string& path) {
+  std::ifstream in(path);
+  std::string line;
+  for (size_t n = 1; std::getline(in, line); ++n) {
+    if (line.size() < 2 || line[0] != 'v' || (line[1] != ' ' && line[1] != '\t')) continue;
+    const char* p = line.c_str() + 2;
+    for (int k = 0; k < 3; ++k) {
+      char* end = nullptr;
+      const double x = std::strtod(p, &end);
+      if (end == p || !std::isfinite(x))
+        throw Error("OBJ '" + path + "': line " + std::to_string(n) + " '" + line.substr(0, 60) +
+                    "': expected three finite coordinates");
+      p = end;
+    }
+  }
+}
+
+}  // namespace
+
 TriangleMesh read_obj(const std::string& path) {
   require_readable(path);
+  check_obj_vertices(path);
   tinyobj::attrib_t attrib;
   std::vector<tinyobj::shape_t> shapes;
   std::vector<tinyobj::material_t> materials;
@@ -347,12 +371,24 @@ TriangleMesh read_obj(const std::string& path) {
 
 TriangleMesh read_mesh(const std::string& path) {
   const std::string ext = extension_of(path);
-  if (ext == ".obj") return read_obj(path);
-  if (ext == ".ply") {
+  TriangleMesh mesh;
+  if (ext == ".obj") {
+    mesh = read_obj(path);
+  } else if (ext == ".ply") {
     require_readable(path);
-    return read_ply(path);
+    mesh = read_ply(path);
+  } else {
+    throw Error("mesh file '" + path + "': unsupported extension '" + ext + "' (valid: .obj, .ply)");
   }
-  throw Error("mesh file '" + path + "': unsupported extension '" + ext + "' (valid: .obj, .ply)");
+  // A NaN or Inf vertex would poison every distance, bound and render silently.
+  for (size_t v = 0; v < mesh.vertices.size(); ++v)
+    if (!mesh.vertices[v].allFinite()) {
+      std::ostringstream p;
+      p << mesh.vertices[v].transpose();
+      throw Error("mesh '" + path + "': vertex " + std::to_string(v) + " is (" + p.str() +
+                  "); expected finite coordinates");
+    }
+  return mesh;
 }
 
 // ---------------------------------------------------------------- writers

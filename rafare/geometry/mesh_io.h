@@ -14,6 +14,8 @@ TriangleMesh read_obj(const std::string& path);
 // vertex_indices [label]; polygons fan-triangulated; other elements skipped).
 // OBJ uvs/normals are per corner, TriangleMesh's per vertex: a vertex used
 // with two different uvs is duplicated (appended after the file's vertices).
+// Throws rafare::Error naming the file on a parse error, an index out of
+// range or a non-finite vertex.
 TriangleMesh read_mesh(const std::string& path);
 
 // Writes v/vt/vn/f lines (vt when uvs, vn when normals are present; colours as

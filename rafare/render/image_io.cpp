@@ -17,4 +17,15 @@ void write_png(const std::string& path, const cv::Mat& image) {
   write_file_atomically(path, std::string(buf.begin(), buf.end()));
 }
 
+cv::Mat read_image(const std::string& path, int flags) {
+  try {
+    return cv::imread(path, flags);
+  } catch (const cv::Exception& e) {
+    const std::string why = e.err.find("CV_IO_MAX_IMAGE_PIXELS") != std::string::npos
+                                ? "its header claims more pixels than OpenCV's limit of 2^30 (CV_IO_MAX_IMAGE_PIXELS)"
+                                : e.err;
+    throw Error("cannot read image '" + path + "': " + why);
+  }
+}
+
 }  // namespace rafare::render

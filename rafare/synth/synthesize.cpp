@@ -54,7 +54,7 @@ SynthesizeSummary synthesize_dataset(const SynthesizeOptions& o, const Synthesis
     throw Error("synthesize: the hosts need a parsing: give --host-parsing DIR (label maps) or --parser BUNDLE (a parsing network)");
   std::vector<cv::Mat> textures;
   for (const std::string& p : list_textures(o.textures)) {
-    cv::Mat t = cv::imread(p, cv::IMREAD_COLOR);
+    cv::Mat t = rafare::render::read_image(p, cv::IMREAD_COLOR);
     if (t.empty()) throw Error(p + ": cannot read the texture (expected an 8-bit PNG)");
     textures.push_back(t);
   }
@@ -86,7 +86,7 @@ SynthesizeSummary synthesize_dataset(const SynthesizeOptions& o, const Synthesis
         };
         HostImage host;
         host.id = h.id;
-        host.image = cv::imread(h.image, cv::IMREAD_COLOR);
+        host.image = rafare::render::read_image(h.image, cv::IMREAD_COLOR);
         if (host.image.empty()) return skip(h.image + ": cannot read the image");
         if (host.image.rows != host.image.cols)
           return skip(h.image + ": the image is " + std::to_string(host.image.cols) + "x" +
@@ -100,7 +100,7 @@ SynthesizeSummary synthesize_dataset(const SynthesizeOptions& o, const Synthesis
         }
         if (!stages.parse) {
           if (h.parsing.empty()) return skip("no parsing map " + h.id + ".png in " + o.host_parsing);
-          host.parsing = cv::imread(h.parsing, cv::IMREAD_UNCHANGED);
+          host.parsing = rafare::render::read_image(h.parsing, cv::IMREAD_UNCHANGED);
           if (host.parsing.empty()) return skip(h.parsing + ": cannot read the parsing map");
         }
         Random rng(mix_seed(o.seed, static_cast<uint64_t>(i)));
