@@ -8,9 +8,10 @@ cd "$(dirname "$0")/.."
 start=$(date +%s)
 (cd build && ctest --output-on-failure -j2 "$@")
 echo "test.sh: the suite took $(( $(date +%s) - start )) s"
-# CI also runs the torch-free layers and the malformed-input corpus under
-# ASan + UBSan (docs/reliability.md); RAFARE_SANITIZE=0 skips it, and so do
-# ctest arguments (a filtered run).
+# CI also runs the file-reading torch-free layers' tests and the
+# malformed-input corpus under ASan + UBSan (tools/sanitize.sh --ci,
+# docs/reliability.md); RAFARE_SANITIZE=0 skips it, and so do ctest
+# arguments (a filtered run).
 if [[ "${RAFARE_SANITIZE:-1}" != 0 && $# -eq 0 ]]; then
-  ./tools/sanitize.sh
+  ./tools/sanitize.sh --ci
 fi
