@@ -8,8 +8,9 @@
 #
 # Usage: tools/sanitize.sh [--ci] [ctest args...]
 #   --ci   only the tests of the layers that read files (core, geometry,
-#          render, dataset) beside the full corpus: what CI runs, to stay
-#          within its time (a full sanitizer build takes about 17 min here)
+#          render, dataset) beside the full corpus: what CI runs. Measured
+#          cold here: build 743 s either way (the CLI needs every torch-free
+#          layer), tests and corpus 97 s against 211 s for the full pass.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 start=$(date +%s)
