@@ -11,7 +11,6 @@
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <mutex>
 #include <regex>
 #include <set>
@@ -295,22 +294,13 @@ std::string CheckpointManager::save(const Checkpoint& ck) {
   const std::string file = name_buf + sanitize(s.stage) + ".pt";
   const std::string path = (fs::path(dir_) / file).string();
 
-  write_atomically(path, [&](const std::string& tmp) {
-    std::ofstream out(tmp, std::ios::binary);
-    if (!out) throw Error("cannot open '" + tmp + "' for writing: " + std::strerror(errno));
-    std::string failure;
-    try {
-      write_pickle_stream(root, out);
-      out.close();
-      if (!out) failure = std::strerror(errno != 0 ? errno : EIO);
-    } catch (const Error& e) {
-      failure = e.what();
-    }
-    if (!failure.empty())
-      throw Error("cannot write checkpoint '" + path + "': " + failure +
-                  " (is the disk full?); the previous checkpoints and 'last' are unchanged");
-    if (fault_) fault_("temp_written");
-  });
+  try {
+    write_pickle_file(path, root, "checkpoint", [&] {
+      if (fault_) fault_("temp_written");
+    });
+  } catch (const Error& e) {
+    throw Error(std::string(e.what()) + "; the previous checkpoints and 'last' are unchanged");
+  }
   if (fault_) fault_("renamed");
   write_file_atomically((fs::path(dir_) / "last").string(), file + "\n");
 

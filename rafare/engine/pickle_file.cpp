@@ -52,7 +52,8 @@ void write_pickle_stream(const c10::IValue& value, std::ostream& out) {
   if (write_errno != 0) throw Error(std::strerror(write_errno));
 }
 
-void write_pickle_file(const std::string& path, const c10::IValue& value) {
+void write_pickle_file(const std::string& path, const c10::IValue& value, const std::string& what,
+                       const std::function<void()>& before_rename) {
   write_atomically(path, [&](const std::string& tmp) {
     std::ofstream out(tmp, std::ios::binary);
     if (!out) throw Error("cannot open '" + tmp + "' for writing: " + std::strerror(errno));
@@ -66,7 +67,10 @@ void write_pickle_file(const std::string& path, const c10::IValue& value) {
     } catch (const c10::Error& e) {
       failure = first_line(e.what_without_backtrace());
     }
-    if (!failure.empty()) throw Error("cannot write '" + path + "': " + failure + " (is the disk full?)");
+    if (!failure.empty())
+      throw Error("cannot write " + (what.empty() ? "" : what + " ") + "'" + path + "': " + failure +
+                  " (is the disk full?)");
+    if (before_rename) before_rename();
   });
 }
 

@@ -12,17 +12,18 @@
 #include <ATen/ATen.h>
 
 #include <csignal>
-#include <functional>
 #include <filesystem>
 #include <fstream>
 
 #include "rafare/core/atomic_file.h"
 #include "rafare/core/error.h"
+#include "tests/expect_error.h"
 #include "tests/subprocess.h"
 #include "tests/temp_dir.h"
 
 namespace fs = std::filesystem;
 using namespace rafare;
+using rafare::testing::error_of;
 
 namespace {
 
@@ -36,15 +37,6 @@ c10::IValue sample() {
   root.insert("name", std::string("rafare"));
   root.insert("iteration", int64_t{1234});
   return root;
-}
-
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "(no error)";
 }
 
 }  // namespace
