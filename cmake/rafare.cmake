@@ -11,13 +11,16 @@ function(rafare_layer name dir)
 endfunction()
 
 # rafare_program(NAME SOURCES... LIBS ...): every program links jemalloc (see
-# rafare/program/allocator_conf.cpp for why) and the allocator settings object.
+# rafare/program/allocator_conf.cpp for why), the allocator settings object and
+# an operator new whose failure names its size (rafare/program/operator_new.cpp).
 function(rafare_program name)
   cmake_parse_arguments(P "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${P_SOURCES} ${PROJECT_SOURCE_DIR}/rafare/program/allocator_conf.cpp)
   if(RAFARE_SANITIZE)
     target_link_libraries(${name} PRIVATE ${P_LIBS})
   else()
+    # operator new that names the size of a failed allocation (ASan has its own).
+    target_sources(${name} PRIVATE ${PROJECT_SOURCE_DIR}/rafare/program/operator_new.cpp)
     target_link_libraries(${name} PRIVATE ${P_LIBS} ${JEMALLOC_LIBRARY})
   endif()
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})

@@ -27,6 +27,11 @@ rafare_tests(face rafare_face)
 rafare_tests(dataset rafare_dataset)
 rafare_tests(benchmark rafare_benchmark)
 rafare_tests(synth rafare_synth)
+# The programs' own objects (rafare/program); not in sanitizer builds, which
+# leave out the operator new they test.
+if(NOT RAFARE_SANITIZE)
+  rafare_tests(program "")
+endif()
 # tests/cli runs the built `rafare` program.
 rafare_tests(cli rafare_benchmark)
 if(RAFARE_WITH_TORCH)

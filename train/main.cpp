@@ -24,6 +24,7 @@
 #include "rafare/core/atomic_file.h"
 #include "rafare/core/config.h"
 #include "rafare/core/error.h"
+#include "rafare/core/process_memory.h"
 #include "rafare/core/rafare_schema.h"
 #include "rafare/core/threads.h"
 #include "rafare/dist/dist_env.h"
@@ -32,6 +33,59 @@
 #include "rafare/engine/checkpoint.h"
 #include "rafare/engine/rafare_trainer.h"
 #include "rafare/engine/work_dir_lock.h"
+
+namespace {
+
+// train.memory_check: each stage's estimated peak against what this process
+// may still take (train.memory_limit_gib, else the machine's or cgroup's
+// available memory, shared by the processes of this machine); the estimates
+// go to the terminal and, as stage notes, into logs/.
+void check_memory(rafare::RafareTrainer& trainer, const rafare::Config& config, const rafare::dist::DistEnv& env,
+                  bool writer) {
+  // What may still be taken is read before the probes: their pages stay
+  // with the process (jemalloc keeps them), and the stages will reuse them.
+  const double limit_gib = config.get_float("train.memory_limit_gib");
+  int64_t available = -1;
+  std::string what;
+  char held[32];
+  if (limit_gib > 0) {
+    const int64_t rss = rafare::resident_bytes();
+    available = std::max<int64_t>(0, static_cast<int64_t>(limit_gib * 1073741824.0) - rss);
+    char limit_text[32];
+    std::snprintf(limit_text, sizeof limit_text, "%g", limit_gib);
+    what = std::string("train.memory_limit_gib = ") + limit_text + " less the " +
+           rafare::format_bytes(rss, held) + " this process holds";
+  } else {
+    const char* source = "";
+    available = rafare::available_memory_bytes(&source);
+    what = source;
+    if (env.local_world_size > 1 && available > 0) {
+      available /= env.local_world_size;
+      what += ", shared by the " + std::to_string(env.local_world_size) + " processes of this machine";
+    }
+  }
+  const int64_t resident = rafare::resident_bytes();
+  const auto estimates = trainer.estimate_memory();
+  if (estimates.empty()) {
+    if (writer)
+      std::fprintf(stderr, "train: memory estimate skipped on device %s (it counts CPU tensors)\n",
+                   trainer.device().str().c_str());
+    return;
+  }
+  char held_now[32];
+  if (writer)
+    std::fprintf(stderr, "train: memory estimate (probes of 1 and 2 images per stage; this process holds %s)\n",
+                 rafare::format_bytes(resident, held_now));
+  for (const auto& e : estimates) {
+    const std::string line = "memory estimate, " + rafare::describe(e);
+    if (writer) std::fprintf(stderr, "train: %s\n", line.c_str());
+    for (auto& st : trainer.stages())
+      if (st.name == e.stage) st.notes.push_back(line);
+  }
+  rafare::check_memory_fits(estimates, available, what);
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   // Past a file size limit (ulimit -f) a write then fails with EFBIG and a
@@ -159,6 +213,7 @@ int main(int argc, char** argv) {
           trainer.resume(resume_path.empty() ? "last" : rafare::resolve_checkpoint_path(resume_path));
       if (writer) std::fprintf(stderr, "train: resuming from %s\n", from.c_str());
     }
+    if (config.get_bool("train.memory_check")) check_memory(trainer, config, env, writer);
     // Only now: a resume or --load-from that fails leaves the old config.yaml.
     if (writer) config.save((std::filesystem::path(dir) / "config.yaml").string());
     } catch (...) {

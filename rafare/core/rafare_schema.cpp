@@ -146,6 +146,11 @@ void declare_train_keys(Schema& s) {
                Range::at_least(1))
       .add_int("train.val_period", 1000, "validate every N iterations (and at each stage end); 0 = stage ends only",
                Range::at_least(0))
+      .add_bool("train.memory_check", true, "before the first step, estimate each stage's peak memory (a forward "
+                                             "and backward pass of 1 and 2 images) and refuse a run that cannot fit")
+      .add_float("train.memory_limit_gib", 0.0, "the most resident memory (GiB) a training process may reach; 0 = "
+                                                "what the machine (or its memory cgroup) has available at start",
+                 Range::at_least(0))
       .add_int("train.dist_timeout", 60, "distributed runs: seconds for the rendezvous, each collective and a "
                                          "lost rank to be noticed", Range::at_least(1))
       .add_string("train.dist_backend", "auto", "distributed runs: c10d backend (auto = nccl on cuda where built, "

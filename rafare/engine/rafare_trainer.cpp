@@ -4,6 +4,9 @@
 #include <torch/cuda.h>
 #include <torch/optim/optimizer.h>
 
+#include <ATen/CPUGeneratorImpl.h>
+
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 
@@ -15,6 +18,7 @@
 #include "rafare/engine/dist_sync_hook.h"
 #include "rafare/engine/hooks.h"
 #include "rafare/engine/model_bundle.h"
+#include "rafare/engine/tensor_memory.h"
 #include "rafare/geometry/grid.h"
 #include "rafare/geometry/marching_cubes.h"
 #include "rafare/geometry/mesh_io.h"
@@ -127,6 +131,7 @@ RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
   }
 
   const auto workers = static_cast<size_t>(config.get_int("data.num_workers"));
+  workers_ = workers;
   const int world = extras_.dist ? extras_.dist->world_size() : 1;
   const LoaderShard shard{static_cast<size_t>(extras_.dist ? extras_.dist->rank() : 0), static_cast<size_t>(world)};
   for (const StageConfig& sc : train_.stages) {
@@ -321,9 +326,114 @@ std::map<std::string, double> RafareTrainer::run_step() {
   if (k == 1) parts.push_back(b);
   else
     for (int64_t i = 0; i < k; ++i) parts.push_back(slice_batch(b, i * n, (i + 1) * n));
-  if (d.config.name == "base") return mean_losses(step_base(parts));
-  if (d.config.name == "fine") return mean_losses(step_fine(parts));
-  return mean_losses(step_normals(parts));
+  if (d.config.name == "base") return mean_losses(step_base(stage(), parts));
+  if (d.config.name == "fine") return mean_losses(step_fine(stage(), parts));
+  return mean_losses(step_normals(stage(), parts));
+}
+
+namespace {
+
+int64_t bytes_of(const PairBatch& b) {
+  int64_t n = 0;
+  for (const at::Tensor* t : {&b.input, &b.image, &b.mask, &b.parsing, &b.points, &b.sdf, &b.sdf_box, &b.normal_front,
+                              &b.normal_back, &b.calib, &b.augmentation, &b.index})
+    if (t->defined()) n += static_cast<int64_t>(t->nbytes());
+  return n;
+}
+
+void clear_gradients(const std::map<std::string, torch::nn::Module*>& modules) {
+  for (auto& [name, m] : modules)
+    for (auto& p : m->parameters()) p.mutable_grad() = at::Tensor();
+}
+
+}  // namespace
+
+std::vector<StageMemoryEstimate> RafareTrainer::estimate_memory() {
+  if (!device_.is_cpu()) return {};
+  TensorMemoryMeter::install();
+  const auto modules = checkpoint_modules();
+  // What the probes may change, put back afterwards: buffers (GroupNorm has
+  // none, but a BatchNorm's running statistics would move), the torch RNG,
+  // gradients and train/eval modes (begin_stage sets those at each stage).
+  std::vector<std::pair<at::Tensor, at::Tensor>> buffers;
+  for (auto& [name, m] : modules)
+    for (auto& b : m->buffers()) buffers.emplace_back(b, b.clone());
+  auto gen = at::detail::getDefaultCPUGenerator();
+  const at::Tensor rng = gen.get_state();
+  std::vector<std::pair<at::Tensor, bool>> requires_grad;
+  for (auto& [name, m] : modules)
+    for (auto& p : m->parameters()) requires_grad.emplace_back(p, p.requires_grad());
+
+  std::vector<StageMemoryEstimate> out;
+  probing_ = true;
+  try {
+    for (size_t i = static_cast<size_t>(stage_index()); i < stages().size(); ++i) {
+      Stage& st = stages()[i];
+      StageData& d = *data_.at(st.name);
+      const StageConfig& sc = d.config;
+      const int world = extras_.dist ? extras_.dist->world_size() : 1;
+      // Two of the stage's training images (the first twice in a one-image
+      // split), loaded as the loader loads them.
+      const size_t n = *d.dataset->size();
+      std::vector<PairSample> samples{d.dataset->load(0, 0), d.dataset->load(n > 1 ? 1 : 0, 0)};
+      const PairBatch one = to_device(collate({samples[0]}), device_, dtype_);
+      const PairBatch two = to_device(collate(samples), device_, dtype_);
+      if (base_net())
+        for (auto& p : base_net()->parameters()) p.set_requires_grad(st.name == "base");
+      auto probe = [&](const PairBatch& b) {
+        clear_gradients(modules);
+        const int64_t before = TensorMemoryMeter::current_bytes();
+        TensorMemoryMeter::reset_peak();
+        if (st.name == "base") step_base(st, {b});
+        else if (st.name == "fine") step_fine(st, {b});
+        else step_normals(st, {b});
+        const int64_t used = TensorMemoryMeter::peak_bytes() - before;
+        clear_gradients(modules);
+        return used;
+      };
+      const int64_t p1 = probe(one), p2 = probe(two);
+      StageMemoryEstimate e;
+      e.stage = st.name;
+      e.rank_batch = sc.batch_size / world;
+      e.accumulate = sc.accumulate;
+      e.per_image_bytes = std::max<int64_t>(0, p2 - p1);
+      e.fixed_bytes = std::max<int64_t>(0, p1 - e.per_image_bytes);
+      // RMSprop keeps one tensor per weight (square_avg), Adam two; a resumed
+      // optimizer already holds its state.
+      const int64_t per_weight = sc.optimizer == "adam" ? 2 : 1;
+      int64_t largest = 0;
+      for (auto& o : st.optimizers) {
+        const bool fresh = o.optimizer->state().empty();
+        for (auto& group : o.optimizer->param_groups())
+          for (auto& p : group.params()) {
+            const auto b = static_cast<int64_t>(p.nbytes());
+            if (fresh) e.optimizer_bytes += per_weight * b;
+            e.gradient_bytes += b;
+            largest = std::max(largest, b);
+          }
+      }
+      e.step_temporary_bytes = 2 * largest;
+      e.loader_bytes_per_image = bytes_of(one);
+      // The step's batch and the loader's: LibTorch's default max_jobs is 2
+      // batches per worker in flight.
+      e.loader_batches = 1 + 2 * static_cast<int64_t>(workers_);
+      e.resolution_key = st.name == "normals" ? "model.normals.resolution" : "data.resolution";
+      e.has_points = st.name != "normals";
+      out.push_back(e);
+    }
+  } catch (...) {
+    probing_ = false;
+    throw;
+  }
+  probing_ = false;
+  clear_gradients(modules);
+  {
+    torch::NoGradGuard no_grad;
+    for (auto& [b, saved] : buffers) b.copy_(saved);
+  }
+  for (auto& [p, r] : requires_grad) p.set_requires_grad(r);
+  gen.set_state(rng);
+  return out;
 }
 
 namespace {
@@ -336,14 +446,14 @@ at::Tensor share(const at::Tensor& loss, size_t parts) {
 
 at::Tensor RafareTrainer::with_injection(at::Tensor loss) {
   const auto& f = extras_.inject_nonfinite;
-  if (f && f->stage == stage().name && f->iteration == stage_iter() + 1) return loss + f->value;
+  if (f && !probing_ && f->stage == stage().name && f->iteration == stage_iter() + 1) return loss + f->value;
   return loss;
 }
 
-std::map<std::string, double> RafareTrainer::step_base(const std::vector<PairBatch>& parts) {
+std::map<std::string, double> RafareTrainer::step_base(Stage& st, const std::vector<PairBatch>& parts) {
   auto* net = base_net();
-  auto& opt = *stage().optimizers[0].optimizer;
-  const StageConfig& sc = data_.at(stage().name)->config;
+  auto& opt = *st.optimizers[0].optimizer;
+  const StageConfig& sc = data_.at(st.name)->config;
   opt.zero_grad();
   double total = 0;
   for (const PairBatch& b : parts) {
@@ -357,14 +467,15 @@ std::map<std::string, double> RafareTrainer::step_base(const std::vector<PairBat
     share(loss, parts.size()).backward();
     total += loss.item<double>();
   }
+  if (probing_) return {};
   sync_gradients(opt, "the gradient allreduce");
   opt.step();
   return {{"loss", total / static_cast<double>(parts.size())}};
 }
 
-std::map<std::string, double> RafareTrainer::step_fine(const std::vector<PairBatch>& parts) {
-  auto& opt = *stage().optimizers[0].optimizer;
-  const StageConfig& sc = data_.at(stage().name)->config;
+std::map<std::string, double> RafareTrainer::step_fine(Stage& st, const std::vector<PairBatch>& parts) {
+  auto& opt = *st.optimizers[0].optimizer;
+  const StageConfig& sc = data_.at(st.name)->config;
   fine_->train();
   opt.zero_grad();
   double total = 0;
@@ -382,6 +493,7 @@ std::map<std::string, double> RafareTrainer::step_fine(const std::vector<PairBat
     share(loss, parts.size()).backward();
     total += loss.item<double>();
   }
+  if (probing_) return {};
   sync_gradients(opt, "the gradient allreduce");
   opt.step();
   return {{"loss", total / static_cast<double>(parts.size())}};
@@ -400,9 +512,9 @@ PairBatch normal_view(const PairBatch& in, int64_t r) {
   return b;
 }
 
-std::map<std::string, double> RafareTrainer::step_normals(const std::vector<PairBatch>& parts) {
+std::map<std::string, double> RafareTrainer::step_normals(Stage& st, const std::vector<PairBatch>& parts) {
   const bool gan = static_cast<bool>(disc_front_);
-  auto& opt_g = *stage().optimizers[0].optimizer;
+  auto& opt_g = *st.optimizers[0].optimizer;
   const int64_t n_layers = model_.discriminator.n_layers();
   const double k = static_cast<double>(parts.size());
   std::vector<PairBatch> views;
@@ -412,16 +524,16 @@ std::map<std::string, double> RafareTrainer::step_normals(const std::vector<Pair
   // parts' losses is the global batch's loss and their summed, rank-averaged
   // gradient its gradient.
   std::optional<double> l1_denominator;
-  if (extras_.dist || parts.size() > 1) {
+  if (collective() || parts.size() > 1) {
     double count = 0;
     for (const PairBatch& b : views) count += b.mask.sum().item<double>() * static_cast<double>(b.normal_front.size(1));
-    if (extras_.dist)
+    if (collective())
       count = extras_.dist->allreduce_mean(std::vector<double>{count}, "the face-pixel count of stage 'normals', "
                                                                       "iteration " + std::to_string(stage_iter() + 1))[0];
     l1_denominator = count / k;
   }
   opt_g.zero_grad();
-  if (gan) stage().optimizers[1].optimizer->zero_grad();
+  if (gan) st.optimizers[1].optimizer->zero_grad();
   double total = 0, g_gan_sum = 0, fm = 0, l1 = 0, dl = 0, vgg = 0;
   struct Side {
     nn::LocalEnhancer& g;
@@ -469,11 +581,12 @@ std::map<std::string, double> RafareTrainer::step_normals(const std::vector<Pair
     total += loss_g.item<double>();
     if (gan) share(loss_d, parts.size()).backward();
   }
+  if (probing_) return {};
   sync_gradients(opt_g, "the generators' gradient allreduce");
   opt_g.step();
   std::map<std::string, double> losses{{"loss", total / k}, {"g_l1", l1 / k}};
   if (gan) {
-    auto& opt_d = *stage().optimizers[1].optimizer;
+    auto& opt_d = *st.optimizers[1].optimizer;
     sync_gradients(opt_d, "the discriminators' gradient allreduce");
     opt_d.step();
     losses["g_gan"] = g_gan_sum / k, losses["g_feat"] = fm / k, losses["d"] = dl / k;

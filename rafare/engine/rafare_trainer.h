@@ -29,6 +29,7 @@
 #include <string>
 
 #include "rafare/data/pair_loader.h"
+#include "rafare/engine/memory_estimate.h"
 #include "rafare/engine/model_config.h"
 #include "rafare/engine/train_config.h"
 #include "rafare/engine/train_loop.h"
@@ -77,6 +78,15 @@ class RafareTrainer : public TrainerBase {
   std::map<std::string, torch::nn::Module*> checkpoint_modules() override;
   void begin_stage() override;
 
+  // The memory of each stage from the current one on, beyond what the process
+  // holds now: per stage a forward and backward pass of one and of two of its
+  // training images (no optimizer step, no collective), counted by
+  // TensorMemoryMeter and extrapolated to its micro-batch, plus the optimizer
+  // state and loader batches still to come. Leaves weights, buffers,
+  // gradients, RNGs and the data position as they were. Empty on a device
+  // other than the CPU (the meter counts CPU tensors).
+  std::vector<StageMemoryEstimate> estimate_memory();
+
   const ModelConfig& model_config() const { return model_; }
   torch::Device device() const { return device_; }
   // The networks (null when their stage is disabled).
@@ -88,9 +98,12 @@ class RafareTrainer : public TrainerBase {
   PairBatch next_batch(StageData& data);
   // One optimizer step over the micro-batches of train.<stage>.accumulate
   // (one part when it is 1): each part's loss / K backward, then the step.
-  std::map<std::string, double> step_base(const std::vector<PairBatch>& parts);
-  std::map<std::string, double> step_fine(const std::vector<PairBatch>& parts);
-  std::map<std::string, double> step_normals(const std::vector<PairBatch>& parts);
+  // `st` is the stage stepped (the current one, or the one estimate_memory
+  // probes: then no optimizer step and no collective).
+  std::map<std::string, double> step_base(Stage& st, const std::vector<PairBatch>& parts);
+  std::map<std::string, double> step_fine(Stage& st, const std::vector<PairBatch>& parts);
+  std::map<std::string, double> step_normals(Stage& st, const std::vector<PairBatch>& parts);
+  bool collective() const { return extras_.dist && !probing_; }
   void write_val_meshes(const std::string& stage);
   at::Tensor with_injection(at::Tensor loss);  // extras.inject_nonfinite, where due
   // Distributed runs: the mean over ranks of each gradient of `opt`'s
@@ -113,6 +126,8 @@ class RafareTrainer : public TrainerBase {
   std::map<std::string, std::unique_ptr<StageData>> data_;  // by stage name
   std::unique_ptr<PairDataset> val_set_;
   std::string work_dir_;
+  bool probing_ = false;  // inside estimate_memory()
+  size_t workers_ = 0;    // data.num_workers
 };
 
 }  // namespace rafare

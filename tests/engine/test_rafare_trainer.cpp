@@ -19,6 +19,7 @@
 #include "rafare/core/config.h"
 #include "rafare/core/rafare_schema.h"
 #include "rafare/dataset/generator.h"
+#include "rafare/engine/tensor_memory.h"
 #include "tests/temp_dir.h"
 
 namespace fs = std::filesystem;
@@ -321,4 +322,62 @@ TEST(RafareTrainer, AFineStageWithoutSdfModelIsAnError) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("model.type"), std::string::npos) << e.what();
   }
+}
+
+namespace {
+
+// The tensor bytes each stage's first step took beyond what was held before it.
+struct FirstStepPeak : Hook {
+  std::map<std::string, int64_t> extra;
+  int64_t before = 0;
+  void before_step(TrainerBase& t) override {
+    if (t.stage_iter() != 0) return;
+    before = TensorMemoryMeter::current_bytes();
+    TensorMemoryMeter::reset_peak();
+  }
+  void after_step(TrainerBase& t) override {
+    if (t.stage_iter() == 0) extra[t.stage().name] = TensorMemoryMeter::peak_bytes() - before;
+  }
+};
+
+}  // namespace
+
+TEST(RafareTrainer, TheMemoryEstimateMatchesEachStagesFirstStepAndChangesNothing) {
+  at::set_num_threads(1);
+  rafare::testing::TempDir work("rafare_trainer_memory");
+  for (const char* accumulate : {"1", "2"}) {
+    SCOPED_TRACE(std::string("accumulate ") + accumulate);
+    std::vector<std::string> o{"train.base.max_iters=3", "train.fine.max_iters=2", "train.normals.max_iters=2",
+                               "train.normals.batch_size=2", "train.checkpoint_period=0", "train.val_period=0",
+                               "runtime.deterministic=true"};
+    for (const char* s : {"base", "fine", "normals"}) o.push_back(std::string("train.") + s + ".accumulate=" + accumulate);
+    RafareTrainerExtras extras = quiet();
+    extras.hooks = false;
+    RafareTrainer probed(quick(work.path(std::string("probed") + accumulate), o), extras);
+    RafareTrainer plain(quick(work.path(std::string("plain") + accumulate), o), extras);
+    const auto estimates = probed.estimate_memory();
+    ASSERT_EQ(estimates.size(), 3u);
+    auto peaks = std::make_shared<FirstStepPeak>();
+    probed.register_hook(peaks);
+    probed.train();
+    plain.train();
+    for (const auto& e : estimates) {
+      const double measured = static_cast<double>(peaks->extra.at(e.stage));
+      std::printf("%s (accumulate %s): estimated %lld, first step %lld bytes (%.3f)\n", e.stage.c_str(), accumulate,
+                  static_cast<long long>(e.tensor_bytes()), static_cast<long long>(measured),
+                  static_cast<double>(e.tensor_bytes()) / measured);
+      EXPECT_GT(e.per_image_bytes, 0) << e.stage;
+      // Tensor bytes: what the meter counts (resident memory adds the
+      // allocator's share, kResidentPerTensorByte).
+      EXPECT_GE(static_cast<double>(e.tensor_bytes()), 0.95 * measured) << e.stage;
+      EXPECT_LE(static_cast<double>(e.tensor_bytes()), 1.10 * measured) << e.stage;
+    }
+    // The probes left weights, buffers and RNGs as they were: the same run.
+    const auto mp = probed.checkpoint_modules(), mq = plain.checkpoint_modules();
+    for (const auto& [name, m] : mp) {
+      const auto a = m->named_parameters(), b = mq.at(name)->named_parameters();
+      for (const auto& item : a) EXPECT_TRUE(at::equal(item.value(), b[item.key()])) << name << "." << item.key();
+    }
+  }
+  at::set_num_threads(2);
 }

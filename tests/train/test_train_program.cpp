@@ -190,3 +190,27 @@ TEST(TrainProgram, ASecondRunOnABusyWorkDirRefusesAndAKilledRunLeavesNoStuckLock
   EXPECT_NE(resumed.out.find("resuming from"), std::string::npos) << resumed.out;
   EXPECT_FALSE(resumed.has("in use by another train process")) << resumed.out;
 }
+
+TEST(TrainProgram, ARunThatCannotFitInMemoryIsRefusedBeforeItsFirstStepNamingTheKeys) {
+  rafare::testing::TempDir dir("rafare_train_program_memory");
+  const std::string w = dir.path("run");
+  // 1 MiB: less than the process holds, so nothing more fits.
+  Result r = train("--work-dir " + w + " data.root=" + dataset_root() + kBase + " train.memory_limit_gib=0.001");
+  EXPECT_EQ(r.exit_code(), 1) << r.out;
+  EXPECT_TRUE(r.has("train: memory estimate, base: about ")) << r.out;
+  EXPECT_TRUE(r.has("error: stage 'base' needs about ")) << r.out;
+  EXPECT_TRUE(r.has("but 0 KiB is available (train.memory_limit_gib = 0.001 less the ")) << r.out;
+  EXPECT_TRUE(r.has("lower train.base.batch_size, train.base.points or data.resolution")) << r.out;
+  EXPECT_FALSE(r.has("base: first iteration")) << r.out;
+  EXPECT_FALSE(fs::exists(w)) << "the refused run left its work dir";
+  // The same run with room, or with the check off, trains; the estimate is in its log.
+  r = train("--work-dir " + w + " data.root=" + dataset_root() + kBase + " train.memory_limit_gib=64");
+  ASSERT_EQ(r.exit_code(), 0) << r.out;
+  std::ifstream log(w + "/logs/train.log");
+  const std::string text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("memory estimate, base: about "), std::string::npos) << text;
+  r = train("--work-dir " + dir.path("unchecked") + " data.root=" + dataset_root() + kBase +
+            " train.memory_limit_gib=0.001 train.memory_check=false");
+  EXPECT_EQ(r.exit_code(), 0) << r.out;
+  EXPECT_FALSE(r.has("memory estimate")) << r.out;
+}
