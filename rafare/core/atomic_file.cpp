@@ -1,6 +1,8 @@
 #include "rafare/core/atomic_file.h"
 
 #include <fcntl.h>
+#include <sys/stat.h>
+#include <stdlib.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -93,6 +95,61 @@ std::string read_file(const std::string& path) {
   std::ostringstream ss;
   ss << in.rdbuf();
   return ss.str();
+}
+
+namespace {
+
+std::string make_scratch_next_to(const std::filesystem::path& target) {
+  const std::filesystem::path parent = target.parent_path().empty() ? std::filesystem::path(".") : target.parent_path();
+  std::error_code ec;
+  std::filesystem::create_directories(parent, ec);
+  std::string templ = (parent / (".rafare_tmp_" + target.filename().string() + "_XXXXXX")).string();
+  if (!::mkdtemp(templ.data()))
+    throw Error("cannot create a temporary folder in '" + parent.string() + "' for '" + target.string() +
+                "': " + std::strerror(errno));
+  return templ;
+}
+
+}  // namespace
+
+ScratchDir::ScratchDir(const std::string& target) : target_(target) {
+  // "out/" names the folder "out".
+  const std::filesystem::path t = std::filesystem::path(target).lexically_normal();
+  target_ = (t.has_filename() ? t : t.parent_path()).string();
+  path_ = make_scratch_next_to(target_);
+}
+
+ScratchDir::~ScratchDir() {
+  if (committed_) return;
+  std::error_code ec;
+  std::filesystem::remove_all(path_, ec);
+}
+
+void ScratchDir::commit() {
+  namespace fs = std::filesystem;
+  // mkdtemp made it 0700; a folder the user makes has the umask's bits.
+  const mode_t mask = ::umask(0);
+  ::umask(mask);
+  std::error_code ec;
+  fs::permissions(path_, static_cast<fs::perms>(0777 & ~mask), ec);
+  std::string aside;
+  if (fs::exists(target_)) {
+    aside = make_scratch_next_to(target_);  // an empty folder: rename(2) replaces it
+    if (::rename(target_.c_str(), aside.c_str()) != 0) {
+      const int err = errno;
+      fs::remove(aside, ec);
+      throw Error("cannot replace '" + target_ + "': " + std::strerror(err));
+    }
+  }
+  if (::rename(path_.c_str(), target_.c_str()) != 0) {
+    const int err = errno;
+    if (!aside.empty()) ::rename(aside.c_str(), target_.c_str());
+    throw Error("cannot move the new '" + target_ + "' into place: " + std::strerror(err));
+  }
+  committed_ = true;
+  const fs::path parent = fs::path(target_).parent_path().empty() ? fs::path(".") : fs::path(target_).parent_path();
+  fsync_path(parent.string());
+  if (!aside.empty()) fs::remove_all(aside, ec);
 }
 
 }  // namespace rafare

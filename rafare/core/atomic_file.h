@@ -23,6 +23,33 @@ void write_file_atomically(const std::string& path, const std::string& bytes);
 // lock). Returns how many it removed; a missing folder has none.
 int remove_stale_temporaries(const std::string& dir);
 
+// A whole folder written at once: a new empty folder next to `target` (same
+// file system, named .rafare_tmp_<name>_XXXXXX) to write into, then put in
+// place with commit(). Until then `target` is untouched; a ScratchDir that is
+// never committed (an error, a full disk) is removed with its contents.
+//
+//   ScratchDir scratch("datasets/mine");
+//   write_everything(scratch.path());
+//   scratch.commit();  // datasets/mine is now the new folder, whole
+class ScratchDir {
+ public:
+  explicit ScratchDir(const std::string& target);  // throws rafare::Error naming the parent
+  ~ScratchDir();
+  ScratchDir(const ScratchDir&) = delete;
+  ScratchDir& operator=(const ScratchDir&) = delete;
+
+  const std::string& path() const { return path_; }
+  // Renames the scratch folder onto `target` (an existing `target` is moved
+  // aside first and removed after), with the umask's permissions, and fsyncs
+  // the parent. Throws rafare::Error naming `target`; the old folder is put
+  // back if the new one cannot take its place.
+  void commit();
+
+ private:
+  std::string target_, path_;
+  bool committed_ = false;
+};
+
 // Reads a whole file; throws rafare::Error naming the path if it cannot.
 std::string read_file(const std::string& path);
 

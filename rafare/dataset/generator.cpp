@@ -113,39 +113,55 @@ StageTimes make_dataset(const GeneratorOptions& o, const std::function<void(int,
     if (fs::exists(root / done) && !o.overwrite)
       throw Error("make-dataset: '" + (root / done).string() + "' exists: the folder already holds a dataset" +
                   (std::string(done) == "shard.yaml" ? " part" : "") + " (pass --overwrite to replace it)");
-  fs::create_directories(root / "samples");
-  if (o.shard.whole()) fs::create_directories(root / "splits");
-  if (o.overwrite) fs::remove(root / "dataset.yaml"), fs::remove(root / "shard.yaml");
+  const bool holds_dataset = fs::exists(root / "dataset.yaml") || fs::exists(root / "shard.yaml");
+  if (fs::exists(root) && (!fs::is_directory(root) || (!holds_dataset && !fs::is_empty(root))))
+    throw Error("make-dataset: '" + o.out + "' exists and " +
+                (fs::is_directory(root) ? "holds other files and no dataset (no dataset.yaml or shard.yaml)"
+                                        : "is not a folder") +
+                "; the dataset replaces its folder whole: give a new or empty folder");
+  // Written whole into a scratch folder next to it and then put in place, so
+  // that a failure (a full disk, a kill) leaves an earlier dataset as it was
+  // and no half-made one.
+  ScratchDir scratch(o.out);
+  const fs::path tmp(scratch.path());
+  fs::create_directories(tmp / "samples");
+  if (o.shard.whole()) fs::create_directories(tmp / "splits");
 
-  const face::MorphableModel model(o.subdivision);
   StageTimes totals;
-  std::mutex mutex;
-  const std::vector<std::string> ids = make_samples_in_parallel(
-      (root / "samples").string(), o.count, o.jobs,
-      [&](int i, const std::string& dir) {
-        StageTimes t;
-        make_sample(o, model, i, dir, &t);
-        std::lock_guard<std::mutex> lock(mutex);
-        totals.shape += t.shape, totals.render += t.render;
-        totals.write_images += t.write_images, totals.write_mesh += t.write_mesh, totals.band += t.band;
-        totals.box_filter += t.box_filter, totals.write_samples += t.write_samples;
-        return sample_id(i);
-      },
-      progress, o.shard.index, o.shard.count);
-  char yaml[1024];
-  std::snprintf(yaml, sizeof yaml,
-                "# Written by `rafare make-dataset`; layout in datasets/README.md.\n"
-                "generator: rafare-embedded\ngenerator_version: %d\ncount: @COUNT@\nresolution: %d\ngrid: %d\n"
-                "band: %.10g\npoints: %d\nseed: %llu\nsubdivision: %d\nmax_yaw: %.10g\nmax_pitch: %.10g\n"
-                "max_roll: %.10g\nsplits: {train: @TRAIN@, val: @VAL@, test: @TEST@}\n",
-                kGeneratorVersion, o.resolution, o.grid, o.band, o.points, static_cast<unsigned long long>(o.seed),
-                o.subdivision, o.max_yaw, o.max_pitch, o.max_roll);
-  DatasetParts parts;
-  parts.root = root.string();
-  parts.writer = "make-dataset";
-  parts.yaml_template = yaml;
-  for (const auto& id : ids) parts.samples.emplace_back(std::stoi(id), id);
-  write_dataset_parts(parts, o.shard);
+  try {
+    const face::MorphableModel model(o.subdivision);
+    std::mutex mutex;
+    const std::vector<std::string> ids = make_samples_in_parallel(
+        (tmp / "samples").string(), o.count, o.jobs,
+        [&](int i, const std::string& dir) {
+          StageTimes t;
+          make_sample(o, model, i, dir, &t);
+          std::lock_guard<std::mutex> lock(mutex);
+          totals.shape += t.shape, totals.render += t.render;
+          totals.write_images += t.write_images, totals.write_mesh += t.write_mesh, totals.band += t.band;
+          totals.box_filter += t.box_filter, totals.write_samples += t.write_samples;
+          return sample_id(i);
+        },
+        progress, o.shard.index, o.shard.count);
+    char yaml[1024];
+    std::snprintf(yaml, sizeof yaml,
+                  "# Written by `rafare make-dataset`; layout in datasets/README.md.\n"
+                  "generator: rafare-embedded\ngenerator_version: %d\ncount: @COUNT@\nresolution: %d\ngrid: %d\n"
+                  "band: %.10g\npoints: %d\nseed: %llu\nsubdivision: %d\nmax_yaw: %.10g\nmax_pitch: %.10g\n"
+                  "max_roll: %.10g\nsplits: {train: @TRAIN@, val: @VAL@, test: @TEST@}\n",
+                  kGeneratorVersion, o.resolution, o.grid, o.band, o.points, static_cast<unsigned long long>(o.seed),
+                  o.subdivision, o.max_yaw, o.max_pitch, o.max_roll);
+    DatasetParts parts;
+    parts.root = tmp.string();
+    parts.writer = "make-dataset";
+    parts.yaml_template = yaml;
+    for (const auto& id : ids) parts.samples.emplace_back(std::stoi(id), id);
+    write_dataset_parts(parts, o.shard);
+  } catch (const Error& e) {
+    throw Error(std::string("make-dataset: writing '") + o.out + "' failed" +
+                (holds_dataset ? " (the dataset there is unchanged)" : " (nothing was left there)") + ": " + e.what());
+  }
+  scratch.commit();
   return totals;
 }
 

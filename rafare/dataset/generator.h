@@ -45,10 +45,13 @@ struct StageTimes {
   std::string to_string() const;
 };
 
-// Writes the whole dataset. Each sample folder is written under a temporary
-// name and renamed when complete; dataset.yaml and the split files come last,
-// so an interrupted run never looks like a finished dataset. `progress` (may
-// be empty) is called after each finished sample with (done, count).
+// Writes the whole dataset into a scratch folder next to options.out and puts
+// it in place once complete (core/atomic_file.h ScratchDir): a failure (a full
+// disk, a kill) leaves no half-made dataset and an earlier one (--overwrite)
+// as it was. An options.out that exists must be empty or hold a dataset
+// (dataset.yaml or shard.yaml, replaced only with overwrite); throws
+// rafare::Error naming it otherwise. `progress` (may be empty) is called after
+// each finished sample with (done, count).
 StageTimes make_dataset(const GeneratorOptions& options, const std::function<void(int, int)>& progress = {});
 
 // Validates options; throws rafare::Error naming the option, its value and the

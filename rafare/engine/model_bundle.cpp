@@ -77,21 +77,6 @@ Entries entries_of(const GenericDict& d, const std::string& where) {
   return out;
 }
 
-// A scratch folder next to `near` (same file system, so a rename is atomic).
-struct ScratchDir {
-  fs::path path;
-  explicit ScratchDir(const fs::path& near) {
-    const fs::path parent = near.parent_path().empty() ? fs::path(".") : near.parent_path();
-    std::string templ = (parent / (".rafare_tmp_" + near.filename().string() + "_XXXXXX")).string();
-    if (!mkdtemp(templ.data())) throw Error("cannot create a temporary folder next to '" + near.string() + "'");
-    path = templ;
-  }
-  ~ScratchDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-};
-
 const std::set<std::string> kSdfModules{"base", "fine"};
 const std::set<std::string> kNormalModules{"normal_front", "normal_back"};
 
@@ -130,8 +115,8 @@ std::shared_ptr<torch::nn::Module> default_module_factory(const std::string& nam
 }
 
 Config config_from_yaml_text(const std::string& yaml, const std::string& what) {
-  ScratchDir dir(fs::temp_directory_path() / "config");
-  const std::string file = (dir.path / "config.yaml").string();
+  ScratchDir dir((fs::temp_directory_path() / "config").string());
+  const std::string file = (fs::path(dir.path()) / "config.yaml").string();
   write_file_atomically(file, yaml);
   try {
     return load_config(file, {}, rafare_schema());
@@ -169,84 +154,103 @@ ExportReport export_bundle(const std::string& checkpoint, const std::string& out
     }
   }
 
-  std::error_code ec;
-  fs::create_directories(out_dir, ec);
-  if (!fs::is_directory(out_dir)) throw Error("cannot create bundle folder '" + out_dir + "': " + ec.message());
+  // The bundle is written whole into a scratch folder and then put in place:
+  // a failure (a full disk) leaves an earlier bundle at out_dir as it was.
+  // An existing out_dir is replaced only when it is a bundle or empty.
+  if (fs::exists(out_dir)) {
+    if (!fs::is_directory(out_dir)) throw Error("bundle folder '" + out_dir + "' exists and is not a folder");
+    if (!fs::exists(fs::path(out_dir) / "bundle.json") && !fs::is_empty(out_dir))
+      throw Error("bundle folder '" + out_dir +
+                  "' holds other files and no bundle (no bundle.json); export replaces a "
+                  "bundle folder whole: give a new or empty folder");
+  }
+  const bool had_bundle = fs::exists(fs::path(out_dir) / "bundle.json");
+  ScratchDir scratch(out_dir);
+  const fs::path tmp(scratch.path());
 
   ExportReport report;
-  nlohmann::json jmodules = nlohmann::json::array();
-  for (const auto& e : modules) {
-    const std::string name = e.key().toStringRef();
-    if (starts_with(name, "disc_")) {
-      report.skipped.push_back(name);
-      continue;
-    }
-    if (!e.value().isGenericDict()) throw Error("checkpoint '" + checkpoint + "': module '" + name + "' is not a dict");
-    const Entries saved = entries_of(e.value().toGenericDict(), "checkpoint '" + checkpoint + "', module '" + name + "'");
-    ExportedModule m;
-    m.name = name;
-    m.file = (fs::path(out_dir) / (name + ".pth")).string();
-    m.tensors = static_cast<int64_t>(saved.size());
-    for (const auto& kv : saved) m.elements += kv.second.numel();
-    write_state_dict(m.file, saved);
-
-    if (kSdfModules.count(name)) {
-      std::shared_ptr<torch::nn::Module> net;
-      if (config) {
-        try {
-          net = factory(name, *config);
-          if (!net) m.released_note = "no network builder for '" + name + "'";
-        } catch (const std::exception& ex) {
-          m.released_note = "the network cannot be built from the checkpoint's config: " + first_line(ex.what());
-        }
-      } else {
-        m.released_note = config_problem;
+  try {
+    nlohmann::json jmodules = nlohmann::json::array();
+    for (const auto& e : modules) {
+      const std::string name = e.key().toStringRef();
+      if (starts_with(name, "disc_")) {
+        report.skipped.push_back(name);
+        continue;
       }
-      if (net) {
-        const std::string diff = load_exact(saved, *net);
-        if (!diff.empty()) {
-          m.released_note = "the network built from the config does not match the checkpoint (" + diff + ")";
+      if (!e.value().isGenericDict())
+        throw Error("checkpoint '" + checkpoint + "': module '" + name + "' is not a dict");
+      const Entries saved =
+          entries_of(e.value().toGenericDict(), "checkpoint '" + checkpoint + "', module '" + name + "'");
+      ExportedModule m;
+      m.name = name;
+      m.file = (fs::path(out_dir) / (name + ".pth")).string();
+      m.tensors = static_cast<int64_t>(saved.size());
+      for (const auto& kv : saved) m.elements += kv.second.numel();
+      write_state_dict((tmp / (name + ".pth")).string(), saved);
+
+      if (kSdfModules.count(name)) {
+        std::shared_ptr<torch::nn::Module> net;
+        if (config) {
+          try {
+            net = factory(name, *config);
+            if (!net) m.released_note = "no network builder for '" + name + "'";
+          } catch (const std::exception& ex) {
+            m.released_note = "the network cannot be built from the checkpoint's config: " + first_line(ex.what());
+          }
         } else {
-          const models::NamedTensors released = models::to_released_state_dict(*net, models::ReleasedCode::kRafare);
-          m.released_file = (fs::path(out_dir) / (name + ".released.pth")).string();
-          m.released_tensors = static_cast<int64_t>(released.size());
-          write_state_dict(m.released_file, Entries(released.begin(), released.end()));
-          m.released_note = "RAFaRe PIFUNet model_state_dict keys (released_keys.h)";
+          m.released_note = config_problem;
         }
+        if (net) {
+          const std::string diff = load_exact(saved, *net);
+          if (!diff.empty()) {
+            m.released_note = "the network built from the config does not match the checkpoint (" + diff + ")";
+          } else {
+            const models::NamedTensors released = models::to_released_state_dict(*net, models::ReleasedCode::kRafare);
+            m.released_file = (fs::path(out_dir) / (name + ".released.pth")).string();
+            m.released_tensors = static_cast<int64_t>(released.size());
+            write_state_dict((tmp / (name + ".released.pth")).string(), Entries(released.begin(), released.end()));
+            m.released_note = "RAFaRe PIFUNet model_state_dict keys (released_keys.h)";
+          }
+        }
+        if (m.released_file.empty()) m.released_note = "no released file: " + m.released_note;
+      } else if (kNormalModules.count(name)) {
+        m.released_note = "pix2pixHD's keys are ours: " + name + ".pth is a latest_net_G.pth state dict";
       }
-      if (m.released_file.empty()) m.released_note = "no released file: " + m.released_note;
-    } else if (kNormalModules.count(name)) {
-      m.released_note = "pix2pixHD's keys are ours: " + name + ".pth is a latest_net_G.pth state dict";
+      nlohmann::json j{
+          {"name", m.name},
+          {"file", fs::path(m.file).filename().string()},
+          {"tensors", m.tensors},
+          {"elements", m.elements},
+          {"released_file", m.released_file.empty() ? nlohmann::json(nullptr)
+                                                    : nlohmann::json(fs::path(m.released_file).filename().string())},
+          {"released_tensors", m.released_tensors},
+          {"released_note", m.released_note}};
+      jmodules.push_back(j);
+      report.modules.push_back(std::move(m));
     }
-    nlohmann::json j{{"name", m.name},
-                     {"file", fs::path(m.file).filename().string()},
-                     {"tensors", m.tensors},
-                     {"elements", m.elements},
-                     {"released_file", m.released_file.empty() ? nlohmann::json(nullptr)
-                                                               : nlohmann::json(fs::path(m.released_file).filename().string())},
-                     {"released_tensors", m.released_tensors},
-                     {"released_note", m.released_note}};
-    jmodules.push_back(j);
-    report.modules.push_back(std::move(m));
-  }
-  if (report.modules.empty())
-    throw Error("checkpoint '" + checkpoint + "' has no module to export (only discriminators, or none)");
+    if (report.modules.empty())
+      throw Error("checkpoint '" + checkpoint + "' has no module to export (only discriminators, or none)");
 
-  write_file_atomically((fs::path(out_dir) / "model.yaml").string(),
-                        state.config_yaml.empty() ? std::string("# the checkpoint holds no resolved config\n")
-                                                  : state.config_yaml);
-  nlohmann::json bundle{{"format", "rafare.bundle"},
-                        {"version", 1},
-                        {"source_checkpoint", fs::absolute(checkpoint).lexically_normal().string()},
-                        {"stage", state.stage},
-                        {"stage_index", state.stage_index},
-                        {"epoch", state.epoch},
-                        {"iteration", state.iteration},
-                        {"config", "model.yaml"},
-                        {"modules", jmodules},
-                        {"skipped", report.skipped}};
-  report.bundle_json = (fs::path(out_dir) / "bundle.json").string();
-  write_file_atomically(report.bundle_json, bundle.dump(2) + "\n");
+    write_file_atomically(
+        (tmp / "model.yaml").string(),
+        state.config_yaml.empty() ? std::string("# the checkpoint holds no resolved config\n") : state.config_yaml);
+    nlohmann::json bundle{{"format", "rafare.bundle"},
+                          {"version", 1},
+                          {"source_checkpoint", fs::absolute(checkpoint).lexically_normal().string()},
+                          {"stage", state.stage},
+                          {"stage_index", state.stage_index},
+                          {"epoch", state.epoch},
+                          {"iteration", state.iteration},
+                          {"config", "model.yaml"},
+                          {"modules", jmodules},
+                          {"skipped", report.skipped}};
+    report.bundle_json = (fs::path(out_dir) / "bundle.json").string();
+    write_file_atomically((tmp / "bundle.json").string(), bundle.dump(2) + "\n");
+  } catch (const Error& e) {
+    throw Error("writing bundle '" + out_dir + "' failed" +
+                (had_bundle ? " (the bundle there is unchanged)" : " (nothing was left there)") + ": " + e.what());
+  }
+  scratch.commit();
   return report;
 }
 
@@ -620,8 +624,8 @@ ImportReport import_state_dict(const std::string& pth, const std::string& map, c
   if (options.config_path.empty() && options.overrides.empty()) {
     config = Config::defaults(rafare_schema());
   } else if (options.config_path.empty()) {
-    ScratchDir dir(fs::temp_directory_path() / "config");
-    const std::string file = (dir.path / "defaults.yaml").string();
+    ScratchDir dir((fs::temp_directory_path() / "config").string());
+    const std::string file = (fs::path(dir.path()) / "defaults.yaml").string();
     write_file_atomically(file, "{}\n");
     config = load_config(file, options.overrides, rafare_schema());
   } else {
@@ -682,7 +686,7 @@ ImportReport import_state_dict(const std::string& pth, const std::string& map, c
   const fs::path out(out_checkpoint);
   std::error_code ec;
   if (!out.parent_path().empty()) fs::create_directories(out.parent_path(), ec);
-  ScratchDir scratch(out);
+  ScratchDir scratch(out.string());
   Checkpoint ck;
   ck.state.stage = "import";
   ck.state.config_yaml = config->to_yaml();
@@ -690,7 +694,7 @@ ImportReport import_state_dict(const std::string& pth, const std::string& map, c
   ck.state.metadata["import_map"] = map;
   ck.state.metadata["import_source"] = report.source;
   ck.modules[name] = net.get();
-  CheckpointManager manager(scratch.path.string(), 0);
+  CheckpointManager manager(scratch.path(), 0);
   const std::string written = manager.save(ck);
   fs::rename(written, out, ec);
   if (ec) throw Error("cannot move the checkpoint to '" + out_checkpoint + "': " + ec.message());

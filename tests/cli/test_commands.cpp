@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
@@ -27,8 +28,8 @@ struct Result {
   std::string output;  // stdout and stderr
 };
 
-Result run(const std::string& args) {
-  const std::string cmd = std::string(RAFARE_BINARY_DIR) + "/bin/rafare " + args + " 2>&1";
+// A shell command line, its stdout (and whatever it redirects there).
+Result run_in_shell(const std::string& cmd) {
   Result r{0, ""};
   FILE* p = popen(cmd.c_str(), "r");
   std::array<char, 4096> buf;
@@ -37,6 +38,8 @@ Result run(const std::string& args) {
   r.status = pclose(p);
   return r;
 }
+
+Result run(const std::string& args) { return run_in_shell(std::string(RAFARE_BINARY_DIR) + "/bin/rafare " + args + " 2>&1"); }
 
 fs::path temp(const std::string& name) {
   fs::path p = fs::temp_directory_path() / ("rafare_cli_" + name + "_" + std::to_string(::getpid()));
@@ -421,5 +424,60 @@ TEST(Cli, FitLandmarksOnARealPhotograph) {
   EXPECT_NE(r.status, 0);
   EXPECT_NE(r.output.find("outside the 100x100 image"), std::string::npos) << r.output;
   EXPECT_FALSE(fs::exists(d / "bad.obj"));
+  fs::remove_all(d);
+}
+
+namespace {
+
+// Every file under `dir` with its bytes, by relative path.
+std::map<std::string, std::string> folder_bytes(const fs::path& dir) {
+  std::map<std::string, std::string> files;
+  for (const auto& e : fs::recursive_directory_iterator(dir))
+    if (e.is_regular_file()) files[fs::relative(e.path(), dir).string()] = read_text(e.path());
+  return files;
+}
+
+bool has_scratch_folder(const fs::path& dir) {
+  for (const auto& e : fs::directory_iterator(dir))
+    if (e.path().filename().string().rfind(".rafare_tmp_", 0) == 0) return true;
+  return false;
+}
+
+}  // namespace
+
+// A make-dataset that fails midway (the file size limit of `prlimit --fsize`
+// gives EFBIG, as a full disk gives ENOSPC) names the file, and leaves the
+// dataset it was to replace byte for byte and no scratch folder; a folder of
+// other files is never replaced.
+TEST(Cli, AMakeDatasetThatFailsMidwayLeavesTheEarlierDatasetIntact) {
+  const fs::path d = temp("make_dataset_full");
+  const std::string make = "make-dataset --out " + (d / "ds").string() +
+                           " --count 3 --resolution 64 --grid 32 --points 500 --jobs 1 --seed ";
+  auto r = run(make + "3");
+  ASSERT_EQ(r.status, 0) << r.output;
+  const auto before = folder_bytes(d / "ds");
+  ASSERT_GT(before.size(), 10u);
+  // 20 KB: more than the small files, less than a sample's SDF points.
+  r = run_in_shell("prlimit --fsize=20000 " + std::string(RAFARE_BINARY_DIR) + "/bin/rafare " + make +
+                   "4 --overwrite 2>&1");
+  EXPECT_NE(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("File too large"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("terminate called"), std::string::npos) << r.output;
+  EXPECT_EQ(folder_bytes(d / "ds"), before) << "the earlier dataset changed";
+  EXPECT_FALSE(has_scratch_folder(d)) << "a scratch folder was left in " << d;
+  // With room, --overwrite replaces it whole (another seed, other bytes).
+  r = run(make + "4 --overwrite");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(folder_bytes(d / "ds"), before);
+  EXPECT_FALSE(has_scratch_folder(d));
+  // A folder of other files is not a dataset to replace.
+  fs::create_directories(d / "mine");
+  std::ofstream(d / "mine" / "notes.txt") << "mine";
+  r = run("make-dataset --out " + (d / "mine").string() + " --count 1 --resolution 64 --grid 32 --points 500");
+  EXPECT_NE(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("'" + (d / "mine").string() + "' exists and holds other files and no dataset"),
+            std::string::npos)
+      << r.output;
+  EXPECT_EQ(read_text(d / "mine" / "notes.txt"), "mine");
   fs::remove_all(d);
 }

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <thread>
 
 #include "rafare/core/atomic_file.h"
@@ -213,4 +214,35 @@ TEST(TrainProgram, ARunThatCannotFitInMemoryIsRefusedBeforeItsFirstStepNamingThe
             " train.memory_limit_gib=0.001 train.memory_check=false");
   EXPECT_EQ(r.exit_code(), 0) << r.out;
   EXPECT_FALSE(r.has("memory estimate")) << r.out;
+}
+
+// `rafare export` over an earlier bundle that fails midway (a file size limit,
+// as a full disk) names the bundle and leaves the earlier one byte for byte,
+// with no scratch folder beside it.
+TEST(TrainProgram, AnExportThatFailsMidwayLeavesTheEarlierBundleIntact) {
+  rafare::testing::TempDir dir("rafare_train_program_export_full");
+  const std::string w = dir.path("run");
+  ASSERT_EQ(train("--work-dir " + w + " data.root=" + dataset_root() + kBase).exit_code(), 0);
+  const char* bin = std::getenv("RAFARE_BIN");
+  const std::string rafare = std::string(bin ? bin : RAFARE_BINARY_DIR "/bin") + "/rafare";
+  const std::string bundle = dir.path("bundle");
+  const std::string export_cmd = rafare + " export --checkpoint " + w + "/checkpoints/last --out " + bundle;
+  int status = 0;
+  std::string out = run_command(export_cmd, &status);
+  ASSERT_EQ(status, 0) << out;
+  std::map<std::string, std::string> before;
+  for (const auto& e : fs::directory_iterator(bundle)) before[e.path().filename().string()] = rafare::read_file(e.path().string());
+  ASSERT_TRUE(before.count("base.pth") && before.count("bundle.json")) << out;
+  // Export the earlier checkpoint over it with room for the small files only.
+  out = run_command("prlimit --fsize=" + std::to_string(before.at("base.pth").size() / 2) + " " + rafare +
+                        " export --checkpoint " + w + "/checkpoints/ckpt_0000000002_base.pt --out " + bundle,
+                    &status);
+  EXPECT_EQ(WIFEXITED(status) ? WEXITSTATUS(status) : -1, 1) << out;
+  EXPECT_NE(out.find("writing bundle '" + bundle + "' failed (the bundle there is unchanged)"), std::string::npos) << out;
+  EXPECT_NE(out.find("File too large"), std::string::npos) << out;
+  std::map<std::string, std::string> after;
+  for (const auto& e : fs::directory_iterator(bundle)) after[e.path().filename().string()] = rafare::read_file(e.path().string());
+  EXPECT_TRUE(after == before) << "the earlier bundle changed";
+  for (const auto& e : fs::directory_iterator(dir.path("")))
+    EXPECT_NE(e.path().filename().string().rfind(".rafare_tmp_", 0), 0u) << "left " << e.path();
 }
