@@ -57,6 +57,13 @@ if(RAFARE_WITH_TORCH)
   set_tests_properties(chaos_train.three_kills PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
 endif()
 
+# report.html of `rafare evaluate` in headless Chromium (tests/report): rows,
+# sorting, a 3D viewer that draws, no console error.
+if(NOT RAFARE_SANITIZE)
+  add_test(NAME report.browser COMMAND ${PROJECT_SOURCE_DIR}/tests/report/browser_report.sh ${PROJECT_BINARY_DIR}/bin)
+  set_tests_properties(report.browser PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+endif()
+
 # The malformed-input corpus (tests/corpus/malformed_inputs.sh): every file
 # kind a command reads, broken, and bad options; each a clean refusal.
 # tools/sanitize.sh runs it against the sanitizer build instead.

@@ -5,7 +5,8 @@
 #   tools/setup.sh [--no-build] [--bench]
 # --bench also installs the references tools/bench.sh measures against
 # (Open3D; scikit-image, numpy, torch and torchvision for Python are always
-# installed: tests and tools use them, torchvision for the VGG19 reference).
+# installed: tests and tools use them, torchvision for the VGG19 reference;
+# three.js for the 3D viewer of report.html, Chromium for its browser test).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -15,6 +16,7 @@ packages=(
   libeigen3-dev libyaml-cpp-dev libtinyobjloader-dev libopencv-dev
   libcli11-dev nlohmann-json3-dev libgtest-dev libbenchmark-dev zlib1g-dev
   python3-torch python3-torchvision python3-numpy python3-skimage
+  libjs-three chromium
 )
 
 no_build=0

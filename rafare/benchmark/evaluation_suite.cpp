@@ -272,13 +272,12 @@ ImageResult evaluate_case(const EvalCase& c, const geometry::TriangleMesh& gt, c
   return r;
 }
 
-std::string write_report(const std::string& out_dir, const EvalSuite& suite, const std::vector<ImageResult>& results,
-                         const std::vector<const EvalCase*>& case_of_result) {
+std::vector<SuiteTable> summarize_suite(const EvalSuite& suite, const std::vector<ImageResult>& results,
+                                        const std::vector<const EvalCase*>& case_of_result) {
   if (case_of_result.size() != results.size())
-    throw Error("write_report: " + std::to_string(case_of_result.size()) + " cases for " +
+    throw Error("summarize_suite: " + std::to_string(case_of_result.size()) + " cases for " +
                 std::to_string(results.size()) + " results");
-  fs::create_directories(out_dir);
-  std::string main_md;
+  std::vector<SuiteTable> tables;
   for (size_t k = 0; k < suite.layouts.size(); ++k) {
     std::vector<ImageResult> tabled;
     for (size_t i = 0; i < results.size(); ++i) {
@@ -289,8 +288,19 @@ std::string write_report(const std::string& out_dir, const EvalSuite& suite, con
       r.bin = bin;
       tabled.push_back(std::move(r));
     }
-    const TableLayout& layout = suite.layouts[k];
-    const auto rows = summarize(tabled, layout);
+    tables.push_back({suite.layouts[k], summarize(tabled, suite.layouts[k])});
+  }
+  return tables;
+}
+
+std::string write_report(const std::string& out_dir, const EvalSuite& suite, const std::vector<ImageResult>& results,
+                         const std::vector<const EvalCase*>& case_of_result) {
+  const std::vector<SuiteTable> tables = summarize_suite(suite, results, case_of_result);
+  fs::create_directories(out_dir);
+  std::string main_md;
+  for (size_t k = 0; k < tables.size(); ++k) {
+    const TableLayout& layout = tables[k].layout;
+    const auto& rows = tables[k].rows;
     const std::string stem = join(out_dir, k == 0 ? "summary" : "summary_" + std::to_string(k));
     const std::string md = "## " + layout.title + "\n\n" + summary_markdown(rows, layout);
     write_file_atomically(stem + ".csv", summary_csv(rows, layout));

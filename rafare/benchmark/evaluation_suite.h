@@ -84,6 +84,17 @@ ImageResult evaluate_case(const EvalCase& c, const geometry::TriangleMesh& gt, c
                           const std::string& pred_path, const ProtocolOptions& options = {},
                           FaceEvaluation* detail = nullptr);
 
+// One summary table of a suite: its layout and a row per method, from the
+// results whose case is in that layout (bins >= 0).
+struct SuiteTable {
+  TableLayout layout;
+  std::vector<SummaryRow> rows;
+};
+// The tables of every layout of the suite, in order (the first is the main
+// one). Throws rafare::Error unless there is one case per result.
+std::vector<SuiteTable> summarize_suite(const EvalSuite& suite, const std::vector<ImageResult>& results,
+                                        const std::vector<const EvalCase*>& case_of_result);
+
 // Writes into `out_dir` (created), each file atomically: results.csv (every
 // image of every method, first layout's bins) and per layout k summary[_k].csv,
 // .md and .tex. Returns the first layout's Markdown.

@@ -176,6 +176,38 @@ std::string summary_markdown(const std::vector<SummaryRow>& rows, const TableLay
   return o.str();
 }
 
+std::string html_escape(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    if (c == '&') o += "&amp;";
+    else if (c == '<') o += "&lt;";
+    else if (c == '>') o += "&gt;";
+    else if (c == '"') o += "&quot;";
+    else if (c == '\'') o += "&#39;";
+    else o += c;
+  }
+  return o;
+}
+
+std::string summary_html(const std::vector<SummaryRow>& rows, const TableLayout& layout) {
+  std::ostringstream o;
+  o << "<table class=\"summary\">\n<caption>" << html_escape(layout.title) << "</caption>\n<thead><tr><th rowspan=\"2\">"
+    << "Method</th>";
+  for (const auto& b : layout.bins) o << "<th colspan=\"3\">" << html_escape(b) << "</th>";
+  o << "<th colspan=\"3\">all</th><th rowspan=\"2\">Succ./%</th></tr>\n<tr>";
+  for (size_t i = 0; i < layout.bins.size() + 1; ++i) o << "<th>CD/mm</th><th>MNE/rad</th><th>CR/%</th>";
+  o << "</tr></thead>\n<tbody>\n";
+  for (const SummaryRow& r : rows) {
+    o << "<tr><th>" << html_escape(r.method) << "</th>";
+    for (const auto& c : r.bins)
+      for (const auto& v : cells(c)) o << "<td>" << v << "</td>";
+    for (const auto& v : cells(r.all)) o << "<td>" << v << "</td>";
+    o << "<td>" << fmt("%.1f", 100 * r.success_rate) << "</td></tr>\n";
+  }
+  o << "</tbody>\n</table>\n";
+  return o.str();
+}
+
 std::string summary_latex(const std::vector<SummaryRow>& rows, const TableLayout& layout) {
   std::ostringstream o;
   const size_t nb = layout.bins.size();

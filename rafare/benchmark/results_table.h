@@ -54,5 +54,10 @@ std::string results_csv(const std::vector<ImageResult>& results, const TableLayo
 std::string summary_csv(const std::vector<SummaryRow>& rows, const TableLayout& layout);
 std::string summary_markdown(const std::vector<SummaryRow>& rows, const TableLayout& layout);
 std::string summary_latex(const std::vector<SummaryRow>& rows, const TableLayout& layout);
+// The same as an HTML <table class="summary"> with the layout's title as its
+// caption (text escaped).
+std::string summary_html(const std::vector<SummaryRow>& rows, const TableLayout& layout);
+// &, <, >, " and ' as HTML entities.
+std::string html_escape(const std::string& s);
 
 }  // namespace rafare::benchmark

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "rafare/benchmark/evaluation_report.h"
 #include "rafare/benchmark/evaluation_suite.h"
 #include "rafare/benchmark/heatmap.h"
 #include "rafare/benchmark/mean_shape_baseline.h"
@@ -51,6 +52,24 @@ cv::Mat shaded(const rafare::geometry::TriangleMesh& mesh) {
   plain.vertices = mesh.vertices;
   plain.faces = mesh.faces;
   return rafare::render::render(plain, rafare::render::OrthographicCamera(kPanel, kPanel), ro).rgb;
+}
+
+// A heat mesh (the benchmark's mm frame, posed) shaded with its colours in
+// the view of `shaded`: back in the case's frame F, units u.
+cv::Mat heat_render(const rafare::geometry::TriangleMesh& heat, const bm::FaceFrame& frame) {
+  rafare::geometry::TriangleMesh m = heat;
+  for (auto& v : m.vertices) v = frame.head_center + v / frame.mm_per_unit;
+  rafare::render::RenderOptions ro;
+  ro.background_rgb = Eigen::Vector3f::Ones();
+  return rafare::render::render(m, rafare::render::OrthographicCamera(kPanel, kPanel), ro).rgb;
+}
+
+// The ground truth's depth-map mesh (every cell it covers), posed as the heat
+// meshes are, for the report's viewer.
+rafare::geometry::TriangleMesh viewer_ground_truth(const bm::FaceEvaluation& e, const bm::FaceFrame& frame) {
+  rafare::geometry::TriangleMesh m = bm::cylinder_mesh(e.gt_map, {});
+  for (auto& v : m.vertices) v = frame.rotation * v;
+  return m;
 }
 
 cv::Mat label(cv::Mat panel, const std::string& text) {
@@ -122,6 +141,9 @@ int run_evaluate(int argc, char** argv) {
       argv[0]);
   std::string dataset, split = "test", out, benchmark, data, device = "cpu", pred_frame = "benchmark";
   std::vector<std::string> models, pred_dirs, names;
+  bool no_report = false;
+  int report_3d = 50;
+  std::string three_js = "/usr/share/javascript/three";
   bool no_baseline = false, no_heatmaps = false, no_renders = false, dense = false, no_fine = false,
        no_normals = false, gt_normals = false, stages = false;
   int resolution = 256, limit = 0, cube_input = 512;
@@ -138,6 +160,11 @@ int run_evaluate(int argc, char** argv) {
   app.add_flag("--no-baseline", no_baseline, "leave out the mean-shape baseline row (embedded layout only)");
   app.add_flag("--no-heatmaps", no_heatmaps, "do not write heatmap PLYs");
   app.add_flag("--no-renders", no_renders, "do not write side-by-side renders");
+  app.add_flag("--no-report", no_report, "do not write report.html (and its renders and report_files/)");
+  app.add_option("--report-3d", report_3d, "images whose meshes report.html's 3D viewer gets (the first N)")
+      ->capture_default_str();
+  app.add_option("--three-js", three_js, "three.js folder (Debian's libjs-three) copied next to report.html")
+      ->capture_default_str();
   app.add_option("--heat-max", heat_max, "mm at the red end of the heatmaps")->capture_default_str();
   app.add_option("--limit", limit, "evaluate only the first N images (0: all)")->capture_default_str();
   app.add_option("--resolution", resolution, "SDF grid resolution of --model reconstructions")->capture_default_str();
@@ -178,6 +205,7 @@ int run_evaluate(int argc, char** argv) {
                 std::to_string(models.size() + pred_dirs.size()) + " rows (--model and --pred); give one per row or none");
   if (!(heat_max > 0)) throw Error("--heat-max is " + std::to_string(heat_max) + ", expected > 0");
   if (limit < 0) throw Error("--limit is " + std::to_string(limit) + ", expected >= 0");
+  if (report_3d < 0) throw Error("--report-3d is " + std::to_string(report_3d) + ", expected >= 0");
 
   if (pred_frame != "benchmark" && pred_frame != "cube")
     throw Error("--pred-frame '" + pred_frame + "': expected benchmark or cube");
@@ -315,19 +343,59 @@ int run_evaluate(int argc, char** argv) {
 
   std::vector<bm::ImageResult> results;
   std::vector<const bm::EvalCase*> case_of;
+  bm::EvaluationReport report;
+  report.title = suite.name;
+  report.methods = methods;
+  report.heat_max = heat_max;
+  if (!no_report) {
+    report.viewer_note = bm::copy_viewer_scripts(three_js, (fs::path(out) / "report_files").string());
+    report.viewer = report.viewer_note.empty();
+    if (!report.viewer) std::fprintf(stderr, "rafare evaluate: report.html without its 3D viewer: %s\n", report.viewer_note.c_str());
+  }
   for (const bm::EvalCase& c : suite.cases) {
     const rafare::geometry::TriangleMesh gt = bm::load_ground_truth(c);
     std::vector<std::string> paths;
+    bm::ReportImage image;
+    image.id = c.id;
+    image.yaw = c.yaw;
+    // The viewer's meshes: each method's heat mesh and the ground truth's
+    // depth-map mesh, in the heat meshes' frame.
+    std::vector<std::pair<std::string, rafare::geometry::TriangleMesh>> viewer_meshes;
+    rafare::geometry::TriangleMesh viewer_gt;
+    const fs::path panels = fs::path("renders") / c.id;
+    if (!no_report) fs::create_directories(fs::path(out) / panels);
     for (size_t m = 0; m < methods.size(); ++m) {
       const std::string pred = bm::find_prediction(dirs[m], c.id);
       paths.push_back(pred);
       bm::FaceEvaluation detail;
       bm::ImageResult r = bm::evaluate_case(c, gt, methods[m], pred, {}, &detail);
+      const rafare::geometry::TriangleMesh heat_colored =
+          r.success ? bm::heat_mesh(detail.heat_mesh, detail.heat_error, heat_max) : rafare::geometry::TriangleMesh{};
       if (!no_heatmaps && r.success) {
         const fs::path heat = fs::path(out) / "heatmaps" / slug(methods[m]);
         fs::create_directories(heat);
-        rafare::geometry::write_ply((heat / (c.id + ".ply")).string(),
-                                    bm::heat_mesh(detail.heat_mesh, detail.heat_error, heat_max));
+        rafare::geometry::write_ply((heat / (c.id + ".ply")).string(), heat_colored);
+      }
+      if (!no_report) {
+        std::string shaded_png, heat_png;
+        if (!pred.empty()) {
+          try {
+            shaded_png = (panels / (slug(methods[m]) + ".png")).string();
+            rafare::render::write_png((fs::path(out) / shaded_png).string(), shaded(rafare::geometry::read_mesh(pred)));
+          } catch (const Error&) {
+            shaded_png.clear();  // an unreadable prediction: its failure is in the row
+          }
+        }
+        if (r.success) {
+          heat_png = (panels / (slug(methods[m]) + "_heat.png")).string();
+          rafare::render::write_png((fs::path(out) / heat_png).string(), heat_render(heat_colored, c.frame));
+          if (static_cast<int>(report.images.size()) < report_3d && report.viewer) {
+            viewer_meshes.emplace_back(methods[m], heat_colored);
+            if (viewer_gt.faces.empty()) viewer_gt = viewer_ground_truth(detail, c.frame);
+          }
+        }
+        image.panels.shaded.push_back(shaded_png);
+        image.panels.heat.push_back(heat_png);
       }
       std::printf("%-12s %-10s CD %6.2f mm  MNE %.3f rad  CR %5.1f %%%s%s\n", methods[m].c_str(), c.id.c_str(), r.cd,
                   r.mne, 100 * r.cr, r.note.empty() ? "" : "  ", r.note.c_str());
@@ -338,10 +406,37 @@ int run_evaluate(int argc, char** argv) {
       fs::create_directories(fs::path(out) / "renders");
       write_render((fs::path(out) / "renders" / (c.id + ".png")).string(), c, methods, paths);
     }
+    if (!no_report) {
+      if (!c.image_path.empty()) {
+        const cv::Mat input = rafare::render::read_image(c.image_path, cv::IMREAD_COLOR);
+        if (!input.empty()) {
+          image.panels.input = (panels / "input.png").string();
+          rafare::render::write_png((fs::path(out) / image.panels.input).string(),
+                                    rafare::render::resize_square(rafare::render::center_square(input), kPanel,
+                                                                  rafare::render::ResizeMode::kImage));
+        }
+      }
+      image.panels.ground_truth = (panels / "ground_truth.png").string();
+      rafare::render::write_png((fs::path(out) / image.panels.ground_truth).string(),
+                                shaded(rafare::geometry::read_mesh(c.gt_path)));
+      if (!viewer_meshes.empty() && !viewer_gt.faces.empty()) {
+        const fs::path js = fs::path(out) / "report_files" / "meshes" / (c.id + ".js");
+        fs::create_directories(js.parent_path());
+        rafare::write_file_atomically(js.string(), bm::viewer_mesh_script(c.id, viewer_gt, viewer_meshes));
+        image.has_meshes = true;
+      }
+      report.images.push_back(std::move(image));
+    }
   }
   const std::string md = bm::write_report(out, suite, results, case_of);
-  std::printf("\n%s\nwrote %s/results.csv, summary.{md,tex,csv}%s%s\n", md.c_str(), out.c_str(),
-              no_heatmaps ? "" : ", heatmaps/", no_renders ? "" : ", renders/");
+  if (!no_report) {
+    report.tables = bm::summarize_suite(suite, results, case_of);
+    report.results = results;
+    rafare::write_file_atomically((fs::path(out) / "report.html").string(), bm::evaluation_report_html(report));
+  }
+  std::printf("\n%s\nwrote %s/results.csv, summary.{md,tex,csv}%s%s%s\n", md.c_str(), out.c_str(),
+              no_heatmaps ? "" : ", heatmaps/", no_renders ? "" : ", renders/",
+              no_report ? "" : ", report.html (open it in a browser)");
   return 0;
 }
 

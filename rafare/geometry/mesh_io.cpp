@@ -428,8 +428,8 @@ void write_obj(const std::string& path, const TriangleMesh& mesh) {
   write_file_atomically(path, out);
 }
 
-void write_ply(const std::string& path, const TriangleMesh& mesh) {
-  mesh.validate("mesh for '" + path + "'");
+std::string ply_bytes(const TriangleMesh& mesh) {
+  mesh.validate("mesh for a PLY");
   const bool rgb = !mesh.colors.empty(), uv = !mesh.uvs.empty(), nrm = !mesh.normals.empty();
   const bool labels = !mesh.face_labels.empty();
   std::string out = "ply\nformat binary_little_endian 1.0\ncomment written by rafare\n";
@@ -464,7 +464,12 @@ void write_ply(const std::string& path, const TriangleMesh& mesh) {
     }
     if (labels) out += static_cast<char>(mesh.face_labels[f]);
   }
-  write_file_atomically(path, out);
+  return out;
+}
+
+void write_ply(const std::string& path, const TriangleMesh& mesh) {
+  mesh.validate("mesh for '" + path + "'");
+  write_file_atomically(path, ply_bytes(mesh));
 }
 
 void write_mesh(const std::string& path, const TriangleMesh& mesh) {

@@ -26,6 +26,8 @@ void write_obj(const std::string& path, const TriangleMesh& mesh);
 // and a uchar `label` per face when face_labels are present (read_mesh reads
 // all of these back).
 void write_ply(const std::string& path, const TriangleMesh& mesh);
+// The bytes write_ply writes (binary little-endian PLY), for embedding.
+std::string ply_bytes(const TriangleMesh& mesh);
 // Picks the writer by extension (.obj or .ply); anything else is an error.
 void write_mesh(const std::string& path, const TriangleMesh& mesh);
 

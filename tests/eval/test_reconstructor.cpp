@@ -157,8 +157,11 @@ TEST(Reconstructor, StageMeshesAreTheLevelsSwitchedOff) {
   o.use_normals = false;
   const re::Reconstruction base_fine = rec.reconstruct(image, parsing, o);
   o.use_fine = false;
+  o.keep_grid = true;
   const re::Reconstruction base = rec.reconstruct(image, parsing, o);
-  ASSERT_GT(base.mesh.num_faces(), 0u);
+  const auto [lo, hi] = std::minmax_element(base.sdf.values.begin(), base.sdf.values.end());
+  ASSERT_GT(base.mesh.num_faces(), 0u) << "SDF in [" << *lo << ", " << *hi << "], image " << image.cols << "x"
+                                       << image.rows << ", parsing " << parsing.cols << "x" << parsing.rows;
   EXPECT_EQ(all.base_mesh.vertices, base.mesh.vertices);
   EXPECT_EQ(all.base_mesh.faces, base.mesh.faces);
   EXPECT_EQ(all.base_fine_mesh.vertices, base_fine.mesh.vertices);
