@@ -26,8 +26,10 @@ file(CONFIGURE OUTPUT ${template_cpp} CONTENT
   @ONLY)
 target_sources(rafare_face PRIVATE ${template_cpp})
 rafare_layer(rafare_dataset dataset rafare_face)
+# report: the HTML reports' pieces and the training report (no torch).
+rafare_layer(rafare_report report rafare_geometry)
 # benchmark: the FaceScape evaluation protocol and its tables (no torch).
-rafare_layer(rafare_benchmark benchmark rafare_dataset)
+rafare_layer(rafare_benchmark benchmark rafare_dataset rafare_report)
 # synth: the pseudo-pair synthesis pipeline's geometric stages (no torch).
 rafare_layer(rafare_synth synth rafare_dataset)
 target_link_libraries(rafare_synth PUBLIC ${OpenCV_LIBS})
@@ -54,7 +56,7 @@ if(RAFARE_WITH_TORCH)
   if(C10D_NCCL_HEADER AND (TARGET torch_cuda OR "${TORCH_LIBRARIES}" MATCHES "torch_cuda"))
     target_compile_definitions(rafare_dist PRIVATE USE_C10D_NCCL=1 RAFARE_WITH_NCCL=1)
   endif()
-  rafare_layer(rafare_engine engine rafare_models rafare_data rafare_synth rafare_dist)
+  rafare_layer(rafare_engine engine rafare_models rafare_data rafare_synth rafare_dist rafare_report)
   target_precompile_headers(rafare_engine PRIVATE ${PROJECT_SOURCE_DIR}/rafare/core/torch_pch.h)
   # eval: image-to-mesh reconstruction and evaluation (joins engine and geometry).
   rafare_layer(rafare_eval eval rafare_engine)

@@ -26,6 +26,7 @@ rafare_tests(render rafare_render)
 rafare_tests(face rafare_face)
 rafare_tests(dataset rafare_dataset)
 rafare_tests(benchmark rafare_benchmark)
+rafare_tests(report rafare_report)
 rafare_tests(synth rafare_synth)
 # The programs' own objects (rafare/program); not in sanitizer builds, which
 # leave out the operator new they test.

@@ -12,23 +12,21 @@
 #include "rafare/core/atomic_file.h"
 #include "rafare/core/error.h"
 #include "rafare/geometry/mesh_io.h"
+#include "rafare/report/html.h"
 
 namespace fs = std::filesystem;
 
 namespace rafare::benchmark {
+
+using report::base64;
+using report::html_escape;
+
 namespace {
 
 std::string fmt(const char* f, double v) {
   char buf[64];
   std::snprintf(buf, sizeof buf, f, v);
   return buf;
-}
-
-// Distinct colours for up to 8 methods (then they repeat).
-const char* color_of(size_t i) {
-  static const char* palette[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd",
-                                  "#ff7f0e", "#8c564b", "#e377c2", "#7f7f7f"};
-  return palette[i % 8];
 }
 
 const char* kStyle = R"css(
@@ -158,11 +156,11 @@ const char* kScript = R"js(
     if (!m.predictions[name]) throw new Error('no mesh of ' + name + ' for ' + id + ' (its evaluation failed)');
     Object.values(scenes).forEach(clear);
     const gtGeometry = geometryOf(m.ground_truth), predGeometry = geometryOf(m.predictions[name]);
-    const gtMaterial = () => new THREE.MeshPhongMaterial({ color: 0xb8b8c0, shininess: 10 });
-    const predMaterial = () => new THREE.MeshPhongMaterial({ vertexColors: THREE.VertexColors, shininess: 10 });
+    const gtMaterial = () => new THREE.MeshPhongMaterial({ color: 0xb8b8c0, shininess: 10, side: THREE.DoubleSide });
+    const predMaterial = () => new THREE.MeshPhongMaterial({ vertexColors: THREE.VertexColors, shininess: 10, side: THREE.DoubleSide });
     scenes.gt.add(new THREE.Mesh(gtGeometry, gtMaterial()));
     scenes.pred.add(new THREE.Mesh(predGeometry, predMaterial()));
-    const ghost = new THREE.MeshPhongMaterial({ color: 0x8090a0, transparent: true, opacity: 0.35, depthWrite: false });
+    const ghost = new THREE.MeshPhongMaterial({ color: 0x8090a0, transparent: true, opacity: 0.35, depthWrite: false, side: THREE.DoubleSide });
     scenes.both.add(new THREE.Mesh(predGeometry, predMaterial()));
     scenes.both.add(new THREE.Mesh(gtGeometry, ghost));
     gtGeometry.computeBoundingSphere();
@@ -220,25 +218,6 @@ std::string img(const std::string& src, const std::string& alt) {
 
 }  // namespace
 
-std::string base64(const std::string& bytes) {
-  static const char* table = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-  std::string out;
-  out.reserve((bytes.size() + 2) / 3 * 4);
-  size_t i = 0;
-  for (; i + 2 < bytes.size(); i += 3) {
-    const uint32_t v = (uint32_t(uint8_t(bytes[i])) << 16) | (uint32_t(uint8_t(bytes[i + 1])) << 8) | uint8_t(bytes[i + 2]);
-    for (int k = 3; k >= 0; --k) out += table[(v >> (6 * k)) & 63];
-  }
-  if (i + 1 == bytes.size()) {
-    const uint32_t v = uint32_t(uint8_t(bytes[i])) << 16;
-    out += table[(v >> 18) & 63], out += table[(v >> 12) & 63], out += "==";
-  } else if (i + 2 == bytes.size()) {
-    const uint32_t v = (uint32_t(uint8_t(bytes[i])) << 16) | (uint32_t(uint8_t(bytes[i + 1])) << 8);
-    out += table[(v >> 18) & 63], out += table[(v >> 12) & 63], out += table[(v >> 6) & 63], out += '=';
-  }
-  return out;
-}
-
 std::string viewer_mesh_script(const std::string& id, const geometry::TriangleMesh& ground_truth,
                                const std::vector<std::pair<std::string, geometry::TriangleMesh>>& predictions) {
   nlohmann::json preds = nlohmann::json::object();
@@ -246,20 +225,6 @@ std::string viewer_mesh_script(const std::string& id, const geometry::TriangleMe
   const nlohmann::json meshes{{"ground_truth", base64(geometry::ply_bytes(ground_truth))}, {"predictions", preds}};
   return "// The meshes of image " + id + " for report.html's viewer (binary PLY, base64).\nrafareAddMeshes(" +
          nlohmann::json(id).dump() + ", " + meshes.dump() + ");\n";
-}
-
-std::string copy_viewer_scripts(const std::string& three_dir, const std::string& report_files_dir) {
-  const std::vector<std::pair<std::string, std::string>> files{
-      {"build/three.min.js", "three.min.js"},
-      {"examples/js/controls/OrbitControls.js", "OrbitControls.js"},
-      {"examples/js/loaders/PLYLoader.js", "PLYLoader.js"}};
-  for (const auto& [from, to] : files)
-    if (!fs::is_regular_file(fs::path(three_dir) / from))
-      return "no " + (fs::path(three_dir) / from).string() + " (three.js: Debian's libjs-three, tools/setup.sh)";
-  fs::create_directories(report_files_dir);
-  for (const auto& [from, to] : files)
-    write_file_atomically((fs::path(report_files_dir) / to).string(), read_file((fs::path(three_dir) / from).string()));
-  return "";
 }
 
 std::string bin_plot_svg(const SuiteTable& table, int width, int height) {
@@ -303,15 +268,15 @@ std::string bin_plot_svg(const SuiteTable& table, int width, int height) {
       const std::string xy = fmt("%.1f", x_of(b)) + "," + fmt("%.1f", y_of(r.bins[b].cd));
       points += xy + " ";
       o << "<circle class=\"point\" data-method=\"" << html_escape(r.method) << "\" cx=\"" << fmt("%.1f", x_of(b))
-        << "\" cy=\"" << fmt("%.1f", y_of(r.bins[b].cd)) << "\" r=\"3.5\" fill=\"" << color_of(m) << "\"><title>"
+        << "\" cy=\"" << fmt("%.1f", y_of(r.bins[b].cd)) << "\" r=\"3.5\" fill=\"" << report::series_color(m) << "\"><title>"
         << html_escape(r.method) << ", " << html_escape(bins[b]) << ": " << fmt("%.2f", r.bins[b].cd)
         << " mm</title></circle>\n";
     }
     if (!points.empty())
-      o << "<polyline fill=\"none\" stroke=\"" << color_of(m) << "\" stroke-width=\"2\" points=\"" << points << "\"/>\n";
+      o << "<polyline fill=\"none\" stroke=\"" << report::series_color(m) << "\" stroke-width=\"2\" points=\"" << points << "\"/>\n";
     const double ly = top + 10 + 18.0 * double(m);
     o << "<line x1=\"" << left + pw + 14 << "\" x2=\"" << left + pw + 34 << "\" y1=\"" << fmt("%.1f", ly)
-      << "\" y2=\"" << fmt("%.1f", ly) << "\" stroke=\"" << color_of(m) << "\" stroke-width=\"2\"/><text x=\""
+      << "\" y2=\"" << fmt("%.1f", ly) << "\" stroke=\"" << report::series_color(m) << "\" stroke-width=\"2\"/><text x=\""
       << left + pw + 40 << "\" y=\"" << fmt("%.1f", ly + 4) << "\">" << html_escape(r.method) << "</text>\n";
   }
   o << "</svg>\n";

@@ -25,6 +25,7 @@
 #include "rafare/benchmark/evaluation_suite.h"
 #include "rafare/benchmark/results_table.h"
 #include "rafare/geometry/triangle_mesh.h"
+#include "rafare/report/html.h"
 
 namespace rafare::benchmark {
 
@@ -47,7 +48,7 @@ struct EvaluationReport {
   std::vector<SuiteTable> tables;     // summarize_suite
   std::vector<ImageResult> results;   // every (method, image)
   std::vector<ReportImage> images;    // row order
-  bool viewer = false;                // report_files/ has three.js (copy_viewer_scripts)
+  bool viewer = false;                // report_files/ has three.js (report::copy_viewer_scripts)
   std::string viewer_note;            // why there is no viewer, shown in the page
   double heat_max = 10;               // mm at the red end of the heatmaps
 };
@@ -62,15 +63,7 @@ std::string evaluation_report_html(const EvaluationReport& report);
 std::string viewer_mesh_script(const std::string& id, const geometry::TriangleMesh& ground_truth,
                                const std::vector<std::pair<std::string, geometry::TriangleMesh>>& predictions);
 
-// Copies three.min.js, OrbitControls.js and PLYLoader.js from a libjs-three
-// folder (Debian: /usr/share/javascript/three) into `report_files_dir`.
-// Returns "" on success, else why not (the files it looked for).
-std::string copy_viewer_scripts(const std::string& three_dir, const std::string& report_files_dir);
-
 // CD (mm) by pose bin, one line per method, as an inline SVG (width x height px).
 std::string bin_plot_svg(const SuiteTable& table, int width = 560, int height = 300);
-
-// RFC 4648 base64 of `bytes`.
-std::string base64(const std::string& bytes);
 
 }  // namespace rafare::benchmark

@@ -1,5 +1,7 @@
 #include "rafare/benchmark/results_table.h"
 
+#include "rafare/report/html.h"
+
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -176,20 +178,8 @@ std::string summary_markdown(const std::vector<SummaryRow>& rows, const TableLay
   return o.str();
 }
 
-std::string html_escape(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    if (c == '&') o += "&amp;";
-    else if (c == '<') o += "&lt;";
-    else if (c == '>') o += "&gt;";
-    else if (c == '"') o += "&quot;";
-    else if (c == '\'') o += "&#39;";
-    else o += c;
-  }
-  return o;
-}
-
 std::string summary_html(const std::vector<SummaryRow>& rows, const TableLayout& layout) {
+  using report::html_escape;
   std::ostringstream o;
   o << "<table class=\"summary\">\n<caption>" << html_escape(layout.title) << "</caption>\n<thead><tr><th rowspan=\"2\">"
     << "Method</th>";

@@ -57,7 +57,6 @@ std::string summary_latex(const std::vector<SummaryRow>& rows, const TableLayout
 // The same as an HTML <table class="summary"> with the layout's title as its
 // caption (text escaped).
 std::string summary_html(const std::vector<SummaryRow>& rows, const TableLayout& layout);
-// &, <, >, " and ' as HTML entities.
-std::string html_escape(const std::string& s);
+
 
 }  // namespace rafare::benchmark

@@ -20,6 +20,7 @@
 #include "rafare/cli/command.h"
 #include "rafare/core/atomic_file.h"
 #include "rafare/core/error.h"
+#include "rafare/core/progress.h"
 #include "rafare/geometry/mesh_io.h"
 #include "rafare/render/image_io.h"
 #include "rafare/render/image_resize.h"
@@ -266,6 +267,7 @@ int run_evaluate(int argc, char** argv) {
     const int size = rec.input_resolution();
     // The normal nets against the sample's ground-truth maps (face region).
     std::string normals_csv = "id,front_deg,back_deg\n";
+    rafare::Progress reconstructing(method + ": reconstruct", static_cast<int64_t>(suite.cases.size()));
     double front_sum = 0, back_sum = 0;
     int normals_n = 0;
     for (size_t i = 0; i < suite.cases.size(); ++i) {
@@ -315,6 +317,7 @@ int run_evaluate(int argc, char** argv) {
         std::fprintf(stderr, "rafare evaluate: %s: %s: reconstruction failed: %s\n", method.c_str(),
                      c.id.c_str(), e.what());
       }
+      reconstructing.advance();
     }
     if (normals_n > 0) {
       const std::string file = (fs::path(out) / ("normals_" + slug(method) + ".csv")).string();
@@ -348,10 +351,11 @@ int run_evaluate(int argc, char** argv) {
   report.methods = methods;
   report.heat_max = heat_max;
   if (!no_report) {
-    report.viewer_note = bm::copy_viewer_scripts(three_js, (fs::path(out) / "report_files").string());
+    report.viewer_note = rafare::report::copy_viewer_scripts(three_js, (fs::path(out) / "report_files").string());
     report.viewer = report.viewer_note.empty();
     if (!report.viewer) std::fprintf(stderr, "rafare evaluate: report.html without its 3D viewer: %s\n", report.viewer_note.c_str());
   }
+  rafare::Progress progress("evaluate: images", static_cast<int64_t>(suite.cases.size()));
   for (const bm::EvalCase& c : suite.cases) {
     const rafare::geometry::TriangleMesh gt = bm::load_ground_truth(c);
     std::vector<std::string> paths;
@@ -427,6 +431,7 @@ int run_evaluate(int argc, char** argv) {
       }
       report.images.push_back(std::move(image));
     }
+    progress.advance();
   }
   const std::string md = bm::write_report(out, suite, results, case_of);
   if (!no_report) {

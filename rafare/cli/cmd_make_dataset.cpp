@@ -3,8 +3,10 @@
 
 #include <chrono>
 #include <cstdio>
+#include <optional>
 
 #include "rafare/cli/command.h"
+#include "rafare/core/progress.h"
 #include "rafare/dataset/generator.h"
 
 namespace {
@@ -40,9 +42,10 @@ int run_make_dataset(int argc, char** argv) {
   o.shard = rafare::dataset::parse_shard(shard);
   const auto t0 = std::chrono::steady_clock::now();
   int made = 0;
-  const auto times = rafare::dataset::make_dataset(o, [&made](int done, int count) {
-    std::fprintf(stderr, "\rmake-dataset: %d/%d samples", done, count);
-    if (done == count) std::fprintf(stderr, "\n");
+  rafare::Progress progress("make-dataset: samples", 0);
+  const auto times = rafare::dataset::make_dataset(o, [&](int done, int count) {
+    progress.set_total(count);
+    progress.advance(done - progress.done());
     made = done;
   });
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -14,6 +14,7 @@
 
 #include "rafare/cli/command.h"
 #include "rafare/core/error.h"
+#include "rafare/core/progress.h"
 #include "rafare/core/labels.h"
 #include "rafare/engine/synth_nets.h"
 #include "rafare/eval/reconstructor.h"
@@ -176,6 +177,7 @@ int run_reconstruct(int argc, char** argv) {
   }
   // Batch: one bad item is reported and the others still run.
   int failed = 0;
+  rafare::Progress progress("reconstruct", static_cast<int64_t>(jobs.size()));
   for (const Job& j : jobs) {
     try {
       run_one(rec, j, o, p);
@@ -183,6 +185,7 @@ int run_reconstruct(int argc, char** argv) {
       ++failed;
       std::fprintf(stderr, "rafare reconstruct: %s: %s\n", j.image.c_str(), e.what());
     }
+    progress.advance();
   }
   std::printf("%zu of %zu reconstructed\n", jobs.size() - failed, jobs.size());
   return failed ? 1 : 0;

@@ -2,8 +2,10 @@
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
+#include <optional>
 
 #include "rafare/cli/command.h"
+#include "rafare/core/progress.h"
 #include "rafare/core/error.h"
 #include "rafare/synth/synthesize.h"
 #ifdef RAFARE_WITH_TORCH
@@ -63,9 +65,10 @@ int run_synthesize(int argc, char** argv) {
 #ifdef RAFARE_WITH_TORCH
   stages = rafare::synthesis_stages(parser, complement, inpaint, device);
 #endif
-  const auto s = rafare::synth::synthesize_dataset(o, stages, [](int done, int count) {
-    std::fprintf(stderr, "\rsynthesize: %d/%d pairs", done, count);
-    if (done == count) std::fprintf(stderr, "\n");
+  rafare::Progress progress("synthesize: pairs", 0);
+  const auto s = rafare::synth::synthesize_dataset(o, stages, [&](int done, int count) {
+    progress.set_total(count);
+    progress.advance(done - progress.done());
   });
   const auto& t = s.stage_seconds;
   const auto& w = s.write_seconds;

@@ -1,5 +1,7 @@
 #include "rafare/engine/hooks.h"
 
+#include "rafare/report/training_report.h"
+
 #include <unistd.h>
 
 #include <ATen/CPUGeneratorImpl.h>
@@ -8,6 +10,7 @@
 
 #include <cmath>
 #include <ctime>
+#include <cstdio>
 #include <filesystem>
 #include <iomanip>
 #include <iostream>
@@ -146,6 +149,8 @@ void LoggingHook::after_step(TrainerBase& t) {
   j["stage_index"] = t.stage_index();
   j["iter"] = done;
   j["stage_iter"] = t.completed_stage_iters();
+  j["stage_max_iters"] = t.stage().max_iters;
+  j["total_iters"] = t.total_iters();
   j["epoch"] = t.epoch();
   j["lr"] = lrs.empty() ? 0.0 : lrs.begin()->second;
   j["lrs"] = lrs;
@@ -240,7 +245,8 @@ void CheckpointHook::after_stage(TrainerBase& t) {
 
 // --- ValidationHook ---------------------------------------------------------
 
-ValidationHook::ValidationHook(int64_t period, bool at_stage_end) : period_(period), at_stage_end_(at_stage_end) {}
+ValidationHook::ValidationHook(int64_t period, bool at_stage_end, bool report)
+    : period_(period), at_stage_end_(at_stage_end), report_(report) {}
 
 void ValidationHook::run(TrainerBase& t) {
   last_run_ = t.completed_iters();
@@ -256,6 +262,16 @@ void ValidationHook::run(TrainerBase& t) {
   }
   restore_torch_rng(saved);
   if (!metrics.empty()) t.publish_metrics("val", metrics);
+  // The training report beside the logs (rafare/report/training_report.h),
+  // after the metrics are in them. A report that cannot be written is
+  // reported and training goes on: it is for looking at, not for the run.
+  if (report_ && fs::is_regular_file(fs::path(t.options().work_dir) / "logs" / "metrics.jsonl")) {
+    try {
+      report::write_training_report({t.options().work_dir}, (fs::path(t.options().work_dir) / "report.html").string());
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "train: report.html not written: %s\n", e.what());
+    }
+  }
 }
 
 void ValidationHook::after_step(TrainerBase& t) {

@@ -102,7 +102,8 @@ class CheckpointHook : public Hook {
 // afterwards, so validation never changes the training run.
 class ValidationHook : public Hook {
  public:
-  explicit ValidationHook(int64_t period = 1000, bool at_stage_end = true);
+  // report: also write <work_dir>/report.html after each validation.
+  explicit ValidationHook(int64_t period = 1000, bool at_stage_end = true, bool report = true);
   int priority() const override { return hook_priority::kValidation; }
   void after_step(TrainerBase& t) override;
   void after_stage(TrainerBase& t) override;
@@ -111,7 +112,7 @@ class ValidationHook : public Hook {
  private:
   void run(TrainerBase& t);
   int64_t period_;
-  bool at_stage_end_;
+  bool at_stage_end_, report_;
   int64_t last_run_ = -1, runs_ = 0;
 };
 

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <regex>
 
@@ -49,18 +50,6 @@ ImageResult result(const std::string& method, const std::string& id, int bin, do
 }
 
 }  // namespace
-
-TEST(EvaluationReport, Base64IsRfc4648) {
-  EXPECT_EQ(base64(""), "");
-  EXPECT_EQ(base64("f"), "Zg==");
-  EXPECT_EQ(base64("fo"), "Zm8=");
-  EXPECT_EQ(base64("foo"), "Zm9v");
-  EXPECT_EQ(base64("foob"), "Zm9vYg==");
-  EXPECT_EQ(base64("fooba"), "Zm9vYmE=");
-  EXPECT_EQ(base64("foobar"), "Zm9vYmFy");
-  const std::string bytes("\x00\xff\x10\x80", 4);
-  EXPECT_EQ(unbase64(base64(bytes)), bytes);
-}
 
 TEST(EvaluationReport, TheViewersMeshesAreThePlyOfEachMesh) {
   geometry::TriangleMesh gt, pred;
@@ -125,10 +114,10 @@ TEST(EvaluationReport, TheBinPlotPlacesEachMeanOnItsAxis) {
 
 TEST(EvaluationReport, ViewerScriptsAreCopiedOrTheReasonIsGiven) {
   rafare::testing::TempDir dir("rafare_report_three");
-  EXPECT_NE(copy_viewer_scripts(dir.path("nowhere"), dir.path("files")).find("libjs-three"), std::string::npos);
+  EXPECT_NE(report::copy_viewer_scripts(dir.path("nowhere"), dir.path("files")).find("libjs-three"), std::string::npos);
   for (const char* f : {"build/three.min.js", "examples/js/controls/OrbitControls.js", "examples/js/loaders/PLYLoader.js"})
     dir.write(std::string("three/") + f, std::string("// ") + f + "\n");
-  EXPECT_EQ(copy_viewer_scripts(dir.path("three"), dir.path("files")), "");
+  EXPECT_EQ(report::copy_viewer_scripts(dir.path("three"), dir.path("files")), "");
   std::ifstream in(dir.path("files/PLYLoader.js"));
   std::string line;
   std::getline(in, line);

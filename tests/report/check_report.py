@@ -2,9 +2,10 @@
 """Opens an HTML report of rafare in headless Chromium from file:// and checks
 it as a person would see it (tests/report/browser_report.sh runs it in ctest).
 
-  check_report.py REPORT.html --results results.csv [--screenshot OUT.png]
+  check_report.py REPORT.html --results results.csv [--screenshot OUT.png]   # rafare evaluate's
+  check_report.py REPORT.html --runs N [--screenshot OUT.png]                # a training report
 
-Checks, each an exit status 1 with the reason:
+Checks of an evaluation report, each an exit status 1 with the reason:
   - the page loads and its script sets window.rafareReport.ready;
   - the image table has a row per image of results.csv and a CD, MNE and CR
     (or a failure) per method and image, as many as results.csv has rows;
@@ -12,6 +13,9 @@ Checks, each an exit status 1 with the reason:
   - the 3D viewer of the first row draws: a screenshot of its canvas is not
     blank (pixel variance), and an orbit drag changes it;
   - the browser console has no error and no exception was thrown.
+Of a training report: a row per run, charts that each draw a line per run
+with data, a validation mesh viewer that draws and redraws on a drag, and no
+console error.
 Chromium is driven through its DevTools protocol over a pipe
 (--remote-debugging-pipe): no extra package. Exit 77 (ctest: skipped) when
 there is no Chromium.
@@ -208,17 +212,22 @@ def gray_variance(png):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("report")
-    ap.add_argument("--results", required=True, help="the evaluation's results.csv")
+    ap.add_argument("--results", help="the evaluation's results.csv (an evaluation report)")
+    ap.add_argument("--runs", type=int, help="runs in the training report")
     ap.add_argument("--screenshot", help="write the viewer's screenshot here")
     args = ap.parse_args()
     binary = chromium_binary()
     if not binary:
         print("check_report: no chromium on PATH (tools/setup.sh installs Debian's chromium); skipped")
         return 77
-    with open(args.results) as f:
-        rows = list(csv.DictReader(f))
-    ids = sorted({r["id"] for r in rows})
-    methods = list(dict.fromkeys(r["method"] for r in rows))
+    if (args.results is None) == (args.runs is None):
+        ap.error("give --results (an evaluation report) or --runs (a training report)")
+    rows, ids, methods = [], [], []
+    if args.results:
+        with open(args.results) as f:
+            rows = list(csv.DictReader(f))
+        ids = sorted({r["id"] for r in rows})
+        methods = list(dict.fromkeys(r["method"] for r in rows))
     failures = []
 
     def check(ok, what):
@@ -234,49 +243,76 @@ def main():
             if time.time() > deadline:
                 raise TimeoutError("window.rafareReport.ready never became true")
             time.sleep(0.2)
-        n_rows = browser.evaluate("document.querySelectorAll('#images tbody tr').length")
-        check(n_rows == len(ids), "image table: %d rows for the %d images of results.csv" % (n_rows, len(ids)))
-        n_cells = browser.evaluate("document.querySelectorAll('#images tbody td[data-method]').length")
-        check(n_cells == len(rows), "image table: %d method results for the %d rows of results.csv"
-              % (n_cells, len(rows)))
-        page_methods = browser.evaluate("JSON.parse(document.getElementById('report-data').textContent).methods")
-        check(page_methods == methods, "methods in the page %s, in results.csv %s" % (page_methods, methods))
-        order = browser.evaluate("window.rafareReport.sort('cd', 0, false)")
-        cd = {r["id"]: float(r["cd_mm"]) for r in rows if r["method"] == methods[0] and r["success"] == "1"}
-        expected = sorted(cd, key=lambda i: cd[i]) + [i for i in ids if i not in cd]
-        check(order == expected, "sorted by %s's CD: %s (expected %s)" % (methods[0], order, expected))
-        row0 = browser.evaluate("JSON.parse(document.getElementById('report-data').textContent)"
-                                ".images.findIndex(im => im.meshes)")
-        check(row0 >= 0, "some row has 3D meshes")
-        if row0 >= 0:
-            browser.evaluate("window.rafareReport.openViewer(%d, 0)" % row0, timeout=120)
-            time.sleep(0.5)
-            rect = browser.evaluate("(() => { const r = document.getElementById('viewer-canvas')"
-                                    ".getBoundingClientRect(); return {x: r.x, y: r.y, width: r.width,"
-                                    " height: r.height}; })()")
-            shot = browser.screenshot(rect)
-            if args.screenshot:
-                with open(args.screenshot, "wb") as f:
-                    f.write(shot)
-            variance = gray_variance(shot)
-            check(variance > 50, "viewer canvas %dx%d not blank: grey-level variance %.1f (> 50)"
-                  % (rect["width"], rect["height"], variance))
-            frames = browser.evaluate("window.rafareReport.frames")
-            cx, cy = rect["x"] + rect["width"] / 4, rect["y"] + rect["height"] / 2
-            browser.drag(cx, cy, cx + 120, cy + 30)
-            time.sleep(0.3)
-            moved = browser.screenshot(rect)
-            check(browser.evaluate("window.rafareReport.frames") > frames and moved != shot,
-                  "an orbit drag redraws the viewer with another view")
-            browser.evaluate("window.rafareReport.setMode('overlay')")
-            time.sleep(0.2)
-            check(gray_variance(browser.screenshot(rect)) > 50, "the overlaid view is not blank")
+        if args.runs is not None:
+            check_training(browser, args, check)
+        else:
+            check_evaluation(browser, args, check, rows, ids, methods)
         errors = browser.console_errors() + (browser.evaluate("window.rafareReport.errors") or [])
         check(not errors, "no console error or exception%s" % ("" if not errors else ": " + "; ".join(errors)))
     finally:
         browser.close()
     print("check_report: %s" % ("all checks passed" if not failures else "%d check(s) failed" % len(failures)))
     return 1 if failures else 0
+
+
+def viewer_checks(browser, args, check, canvas_id):
+    time.sleep(0.5)
+    rect = browser.evaluate("(() => { const r = document.getElementById('%s')"
+                            ".getBoundingClientRect(); return {x: r.x, y: r.y, width: r.width,"
+                            " height: r.height}; })()" % canvas_id)
+    shot = browser.screenshot(rect)
+    if args.screenshot:
+        with open(args.screenshot, "wb") as f:
+            f.write(shot)
+    variance = gray_variance(shot)
+    check(variance > 50, "viewer canvas %dx%d not blank: grey-level variance %.1f (> 50)"
+          % (rect["width"], rect["height"], variance))
+    frames = browser.evaluate("window.rafareReport.frames")
+    cx, cy = rect["x"] + rect["width"] / 4, rect["y"] + rect["height"] / 2
+    browser.drag(cx, cy, cx + 120, cy + 30)
+    time.sleep(0.3)
+    moved = browser.screenshot(rect)
+    check(browser.evaluate("window.rafareReport.frames") > frames and moved != shot,
+          "an orbit drag redraws the viewer with another view")
+    return rect
+
+
+def check_training(browser, args, check):
+    n_runs = browser.evaluate("document.querySelectorAll('#runs tbody tr[data-run]').length")
+    check(n_runs == args.runs, "runs table: %d rows for %d runs" % (n_runs, args.runs))
+    charts = browser.evaluate("Array.from(document.querySelectorAll('svg.chart')).map(s => "
+                              "new Set(Array.from(s.querySelectorAll('polyline')).map(p => p.dataset.series)).size)")
+    check(len(charts) > 0 and all(n == args.runs for n in charts),
+          "%d charts, each with a line per run: %s" % (len(charts), charts))
+    key = browser.evaluate("(() => { const b = document.querySelector('button[data-mesh]'); "
+                           "return b ? b.dataset.mesh : null; })()")
+    check(key is not None, "a validation mesh opens in the viewer")
+    if key is not None:
+        browser.evaluate("window.rafareReport.openMesh(%s)" % json.dumps(key), timeout=120)
+        viewer_checks(browser, args, check, "viewer-canvas")
+
+
+def check_evaluation(browser, args, check, rows, ids, methods):
+    n_rows = browser.evaluate("document.querySelectorAll('#images tbody tr').length")
+    check(n_rows == len(ids), "image table: %d rows for the %d images of results.csv" % (n_rows, len(ids)))
+    n_cells = browser.evaluate("document.querySelectorAll('#images tbody td[data-method]').length")
+    check(n_cells == len(rows), "image table: %d method results for the %d rows of results.csv"
+          % (n_cells, len(rows)))
+    page_methods = browser.evaluate("JSON.parse(document.getElementById('report-data').textContent).methods")
+    check(page_methods == methods, "methods in the page %s, in results.csv %s" % (page_methods, methods))
+    order = browser.evaluate("window.rafareReport.sort('cd', 0, false)")
+    cd = {r["id"]: float(r["cd_mm"]) for r in rows if r["method"] == methods[0] and r["success"] == "1"}
+    expected = sorted(cd, key=lambda i: cd[i]) + [i for i in ids if i not in cd]
+    check(order == expected, "sorted by %s's CD: %s (expected %s)" % (methods[0], order, expected))
+    row0 = browser.evaluate("JSON.parse(document.getElementById('report-data').textContent)"
+                            ".images.findIndex(im => im.meshes)")
+    check(row0 >= 0, "some row has 3D meshes")
+    if row0 >= 0:
+        browser.evaluate("window.rafareReport.openViewer(%d, 0)" % row0, timeout=120)
+        rect = viewer_checks(browser, args, check, "viewer-canvas")
+        browser.evaluate("window.rafareReport.setMode('overlay')")
+        time.sleep(0.2)
+        check(gray_variance(browser.screenshot(rect)) > 50, "the overlaid view is not blank")
 
 
 if __name__ == "__main__":
