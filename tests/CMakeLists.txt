@@ -51,7 +51,7 @@ endif()
 
 # tools/chaos_train.sh with 3 kills (a step, a checkpoint write, a validation)
 # on its small staged run: the weights after the resumes are the uninterrupted
-# run's, bit for bit. The full 20-kill figure is in README.
+# run's, bit for bit. The full 20-kill figure is in docs/reliability.md.
 if(RAFARE_WITH_TORCH)
   add_test(NAME chaos_train.three_kills
            COMMAND ${PROJECT_SOURCE_DIR}/tools/chaos_train.sh --kills 3 --bin ${PROJECT_BINARY_DIR}/bin)

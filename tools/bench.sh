@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Runs every benchmark beside its reference, in one run, and prints the
-# figures README.md records. Speed targets live here, never in tests.
+# figures docs/benchmarks.md records. Speed targets live here, never in tests.
 #   tools/bench.sh            (builds first; takes a few minutes)
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -4,7 +4,7 @@
 # at the same global batch, for the quick and the paper-size f_base, then the
 # gradient allreduce times (bench_allreduce). Each pair gives the throughput
 # ratio A's s/iter / B's s/iter (> 1: two processes are faster); the median and
-# the range over pairs are printed. README.md records the figures.
+# the range over pairs are printed. docs/benchmarks.md records the figures.
 #   tools/bench_dist.sh [PAIRS_QUICK [PAIRS_PAPER]]     (default 5 5; needs datasets/embedded)
 set -euo pipefail
 cd "$(dirname "$0")/.."

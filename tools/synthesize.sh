@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The pseudo-pair synthesis chain end to end on the embedded hosts (the
-# paper's Figure 3, README "Pseudo-pair synthesis"): make the host set, train
+# paper's Figure 3, docs/synthesis.md): make the host set, train
 # the three synthesis networks on it (parsing, complement, inpaint), then
 # synthesize pairs with them and print the throughput by stage, projected to
 # the paper's 100k pairs. About 10 minutes on 2 cores with the defaults.

@@ -363,7 +363,7 @@ TEST(Cli, EvaluateTheFaceScapeLabLayout) {
   r = run(common + " --pred " + (d / "pred_cube").string() + " --out " + (d / "eval_wrong").string());
   ASSERT_EQ(r.status, 0) << r.output;
   const double wrong = cd_of(read_text(d / "eval_wrong" / "results.csv"), "pred_cube,00_0_00,");
-  // README prints 819 mm.
+  // docs/evaluation.md prints 819 mm.
   std::printf("cube-frame meshes read as camera-frame: CD %.1f mm\n", wrong);
   EXPECT_NEAR(wrong, 819.0, 5.0) << wrong << "\n" << read_text(d / "eval_wrong" / "results.csv");
   r = run(common + " --pred " + (d / "pred_cube").string() + " --pred-frame sideways --out " + (d / "e").string());

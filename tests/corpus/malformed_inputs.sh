@@ -316,8 +316,8 @@ check option_unknown_command - frobnicate -- $R frobnicate
 
 total=$((pass + fail))
 echo "malformed inputs: $total cases, $pass refused cleanly, $fail not${skipped:+, $skipped skipped}"
-# README and docs/reliability.md print the count: a case dropped fails here.
+# docs/training.md and docs/reliability.md print the count: a case dropped fails here.
 if [[ -n "${RAFARE_CORPUS_CASES:-}" ]] && (( total + skipped != RAFARE_CORPUS_CASES )); then
-  echo "malformed_inputs.sh: $((total + skipped)) cases, expected $RAFARE_CORPUS_CASES (README's figure)"; exit 1
+  echo "malformed_inputs.sh: $((total + skipped)) cases, expected $RAFARE_CORPUS_CASES (the figure docs/reliability.md prints)"; exit 1
 fi
 (( fail == 0 ))

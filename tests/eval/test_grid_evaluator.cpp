@@ -90,7 +90,7 @@ TEST(GridEvaluator, SphereAt256MatchesDenseWithOver15xFewerQueries) {
               (long long)c.dense.queries, (long long)c.fine.queries, ratio, c.chamfer, 2.0 / 256);
   EXPECT_GT(c.faces, 10000);
   EXPECT_LT(c.chamfer, 0.5 * 2.0 / 256);
-  EXPECT_GE(ratio, 33.0);  // README prints 33.9x
+  EXPECT_GE(ratio, 33.0);  // docs/reconstruction.md prints 33.9x
 }
 
 TEST(GridEvaluator, TorusAndBumpyEllipsoidAt128MatchDense) {

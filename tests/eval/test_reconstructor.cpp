@@ -271,7 +271,7 @@ TEST(Reconstructor, TrainedBundleCoarseToFineMatchesDense) {
   std::printf("R = %d: chamfer %.4f mm, %.1fx fewer queries\n", o.resolution, cd_mm, ratio);
   EXPECT_GT(dense.mesh.num_faces(), 1000u);
   EXPECT_LT(cd_mm, 0.02);
-  // README prints 14.0x for the model trained here (the target is 10x).
+  // docs/reconstruction.md prints 14.0x for the model trained here (the target is 10x).
   if (o.resolution >= 256) EXPECT_GE(ratio, given ? 10.0 : 13.0);
 }
 

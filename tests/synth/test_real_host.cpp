@@ -36,7 +36,7 @@ TEST(RealHost, TheAstronautFitsAndSynthesizes) {
   cam.width = cam.height = 512;
   const FitResult fit = fit_landmarks(lin, host.landmarks, cam);
   ASSERT_TRUE(fit.converged) << fit.failure;
-  // Hand-placed points on another person than the model's mean: README prints 1.96 px.
+  // Hand-placed points on another person than the model's mean: docs/synthesis.md prints 1.96 px.
   std::printf("astronaut fit: %.3f px RMS\n", fit.rms);
   EXPECT_LT(fit.rms, 2.0);
   const render::HeadAngles a = render::head_angles(fit.pose.rotation);
