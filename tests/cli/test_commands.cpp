@@ -242,6 +242,26 @@ TEST(Cli, EvaluateADatasetSplitFromPredictedMeshes) {
   const cv::Mat render = cv::imread((d / "eval" / "renders" / "000001.png").string());
   EXPECT_EQ(render.cols, 4 * 256);
   EXPECT_EQ(render.rows, 256);
+  // report.html's panels: the heatmap is the prediction's face region moved
+  // back into the image's frame, so it covers only pixels the shaded
+  // prediction covers (a heat panel drawn in another frame would not).
+  for (const char* id : {"000000", "000001"}) {
+    const cv::Mat shaded = cv::imread((d / "eval" / "renders" / id / "mine.png").string());
+    const cv::Mat heat = cv::imread((d / "eval" / "renders" / id / "mine_heat.png").string());
+    ASSERT_FALSE(shaded.empty() || heat.empty()) << id;
+    int heat_px = 0, inside = 0;
+    for (int y = 0; y < heat.rows; ++y)
+      for (int x = 0; x < heat.cols; ++x) {
+        const auto h = heat.at<cv::Vec3b>(y, x), a = shaded.at<cv::Vec3b>(y, x);
+        if (h[0] >= 250 && h[1] >= 250 && h[2] >= 250) continue;  // white background
+        ++heat_px;
+        inside += !(a[0] >= 250 && a[1] >= 250 && a[2] >= 250);
+      }
+    EXPECT_GT(heat_px, 1000) << id;
+    EXPECT_GE(inside, heat_px * 99 / 100) << id << ": " << inside << " of " << heat_px << " heat pixels on the face";
+  }
+  const std::string page = read_text(d / "eval" / "report.html");
+  EXPECT_NE(page.find("<tr data-id=\"000003\""), std::string::npos);
 
   // Bad input names the culprit.
   r = run("evaluate --dataset " + (d / "ds").string() + " --split nope --pred " + (d / "pred").string() + " --out " +
