@@ -26,6 +26,9 @@ file(CONFIGURE OUTPUT ${template_cpp} CONTENT
   @ONLY)
 target_sources(rafare_face PRIVATE ${template_cpp})
 rafare_layer(rafare_dataset dataset rafare_face)
+# video: face detection (BlazeFace in OpenCV's DNN), framing, tracking, video files (no torch).
+rafare_layer(rafare_video video rafare_render ${OpenCV_LIBS})
+target_compile_definitions(rafare_video PRIVATE RAFARE_BLAZEFACE_DIR="${PROJECT_SOURCE_DIR}/third_party/blazeface")
 # report: the HTML reports' pieces and the training report (no torch).
 rafare_layer(rafare_report report rafare_geometry)
 # benchmark: the FaceScape evaluation protocol and its tables (no torch).
@@ -34,7 +37,7 @@ rafare_layer(rafare_benchmark benchmark rafare_dataset rafare_report)
 rafare_layer(rafare_synth synth rafare_dataset)
 target_link_libraries(rafare_synth PUBLIC ${OpenCV_LIBS})
 
-set(cli_libs rafare_dataset rafare_benchmark rafare_synth)
+set(cli_libs rafare_dataset rafare_benchmark rafare_synth rafare_video)
 if(RAFARE_WITH_TORCH)
   rafare_layer(rafare_data data rafare_dataset ${TORCH_LIBRARIES})
   target_precompile_headers(rafare_data PRIVATE ${PROJECT_SOURCE_DIR}/rafare/core/torch_pch.h)
@@ -59,7 +62,7 @@ if(RAFARE_WITH_TORCH)
   rafare_layer(rafare_engine engine rafare_models rafare_data rafare_synth rafare_dist rafare_report)
   target_precompile_headers(rafare_engine PRIVATE ${PROJECT_SOURCE_DIR}/rafare/core/torch_pch.h)
   # eval: image-to-mesh reconstruction and evaluation (joins engine and geometry).
-  rafare_layer(rafare_eval eval rafare_engine)
+  rafare_layer(rafare_eval eval rafare_engine rafare_video)
   target_precompile_headers(rafare_eval PRIVATE ${PROJECT_SOURCE_DIR}/rafare/core/torch_pch.h)
   list(APPEND cli_libs rafare_data rafare_engine rafare_eval)
 endif()

@@ -28,6 +28,7 @@ rafare_tests(dataset rafare_dataset)
 rafare_tests(benchmark rafare_benchmark)
 rafare_tests(report rafare_report)
 rafare_tests(synth rafare_synth)
+rafare_tests(video "rafare_video;rafare_dataset")
 # The programs' own objects (rafare/program); not in sanitizer builds, which
 # leave out the operator new they test.
 if(NOT RAFARE_SANITIZE)
