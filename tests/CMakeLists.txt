@@ -48,6 +48,7 @@ if(RAFARE_WITH_TORCH)
   rafare_tests(train rafare_dataset)
   add_dependencies(test_train_train_program train)
   add_dependencies(test_eval_reconstructor rafare)  # runs the built `rafare reconstruct`
+  add_dependencies(test_eval_video_reconstruction rafare)  # runs the built `rafare train-synth`
 endif()
 
 # tools/chaos_train.sh with 3 kills (a step, a checkpoint write, a validation)

@@ -43,6 +43,8 @@ int run_make_clip(int argc, char** argv) {
   app.add_option("--drift", o.drift, "pixels the head moves right over the clip (and up a quarter of it)")->capture_default_str();
   app.add_flag("--still", o.still, "hold the first pose (yaw-from, half the jaw opening): frames differ only by --noise");
   app.add_option("--noise", o.noise, "Gaussian pixel noise per frame, 8-bit levels")->capture_default_str();
+  app.add_option("--mm-per-unit", o.mm_per_unit,
+                 "head scale, centred (at least what keeps it in the cube); 0: drawn as the embedded data")->capture_default_str();
   app.add_option("--fps", fps, "frame rate of clip.mp4")->capture_default_str();
   app.add_option("--seed", o.seed, "random seed (the face, its texture, lighting and background)")->capture_default_str();
   app.add_flag("--overwrite", overwrite, "replace a clip already in --out");

@@ -26,6 +26,17 @@ std::vector<ClipFrame> make_clip(const face::MorphableModel& model, const ClipOp
   const int side = std::max(o.width, o.height);
   const cv::Mat background = random_background(rng, side)(cv::Rect(0, 0, o.width, o.height)).clone();
   const std::vector<Eigen::Vector3f> colors = face::bake_vertex_colors(model.head(), face.texture, face.texture_params);
+  SamplePose placement = face.pose;
+  if (o.mm_per_unit > 0) {
+    // random_face's rule for the smallest scale that keeps the head in the cube.
+    const geometry::TriangleMesh neutral = model.instance(face.coefficients);
+    Eigen::Vector3d lo, hi;
+    geometry::bounds(neutral, &lo, &hi);
+    double radius = 0;
+    for (const auto& v : neutral.vertices) radius = std::max(radius, (v - 0.5 * (lo + hi)).norm());
+    placement.mm_per_unit = std::max(o.mm_per_unit, 10.0 * radius / 0.97);
+    placement.head_center = Eigen::Vector3d::Zero();
+  }
   int jaw = -1;
   for (int k = 0; k < model.num_expression(); ++k)
     if (model.expression_names()[k] == "jaw_open") jaw = k;
@@ -41,7 +52,7 @@ std::vector<ClipFrame> make_clip(const face::MorphableModel& model, const ClipOp
     c.expression[jaw] = f.jaw_open;
     geometry::TriangleMesh mesh = model.instance(c);
     mesh.colors = colors;
-    SamplePose pose = face.pose;
+    SamplePose pose = placement;
     pose.rotation = render::head_rotation(f.yaw, 0, 0);
     pose.yaw = f.yaw, pose.pitch = 0, pose.roll = 0;
     place_head(&mesh, pose);

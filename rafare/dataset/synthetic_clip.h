@@ -28,6 +28,11 @@ struct ClipOptions {
   bool still = false;             // the first frame's pose held, no motion: only `noise` differs
   double noise = 0;               // Gaussian pixel noise per frame (8-bit levels)
   int subdivision = 1;            // Loop levels of the head template
+  // The head centred in the crop at this many mm per cube unit (the embedded
+  // dataset's mean, the framing rafare/video/face_framing.h aims at), or at
+  // what keeps it inside the cube when it is larger; 0: random_face's own
+  // draw (118-135 mm, off centre by up to 0.04).
+  double mm_per_unit = 127.98;
 };
 
 struct ClipFrame {

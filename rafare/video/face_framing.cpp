@@ -41,20 +41,27 @@ cv::Point2d crop_to_frame(const CropBox& box, int size, const cv::Point2d& p) {
   return {box.cx - (box.size - 1) / 2 + p.x * s, box.cy - (box.size - 1) / 2 + p.y * s};
 }
 
-std::optional<CropBox> crop_from_mask(const cv::Mat& mask, const CropBox& within, double min_fraction) {
-  if (mask.empty() || mask.type() != CV_8UC1) throw Error("crop_from_mask: expected a CV_8UC1 mask");
+std::optional<cv::Rect2d> mask_box(const cv::Mat& mask, const CropBox& within, double min_fraction) {
+  if (mask.empty() || mask.type() != CV_8UC1) throw Error("mask_box: expected a CV_8UC1 mask");
   std::vector<cv::Point> on;
   cv::findNonZero(mask, on);
   if (on.empty() || double(on.size()) < min_fraction * mask.total()) return std::nullopt;
   const cv::Rect b = cv::boundingRect(on);
   const int n = mask.cols;
+  const double px = within.size / n;  // frame pixels per mask pixel
   const cv::Point2d tl = crop_to_frame(within, n, cv::Point2d(b.x, b.y));
   const cv::Point2d br = crop_to_frame(within, n, cv::Point2d(b.x + b.width - 1, b.y + b.height - 1));
-  const double height = b.height * within.size / n;  // frame pixels
+  // Pixel centres of the first and last row and column, widened by half a pixel each side.
+  return cv::Rect2d(tl.x - px / 2, tl.y - px / 2, br.x - tl.x + px, br.y - tl.y + px);
+}
+
+std::optional<CropBox> crop_from_mask(const cv::Mat& mask, const CropBox& within, double min_fraction) {
+  const std::optional<cv::Rect2d> b = mask_box(mask, within, min_fraction);
+  if (!b) return std::nullopt;
   CropBox c;
-  c.size = kMaskSide * height;
-  c.cx = 0.5 * (tl.x + br.x);
-  c.cy = 0.5 * (tl.y + br.y) - kMaskUp * c.size;
+  c.size = kMaskSide * b->height;
+  c.cx = b->x + b->width / 2;
+  c.cy = b->y + b->height / 2 - kMaskUp * c.size;
   return c;
 }
 

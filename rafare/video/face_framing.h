@@ -40,6 +40,11 @@ struct CropBox {
 // The training framing of the face `d` found.
 CropBox crop_from_detection(const FaceDetection& d);
 
+// The bounding box in frame pixels of a mask (CV_8U, nonzero on the face) of
+// the `within` crop resampled to mask.cols square; nullopt when fewer than
+// min_fraction of its pixels are set.
+std::optional<cv::Rect2d> mask_box(const cv::Mat& mask, const CropBox& within, double min_fraction);
+
 // The training framing from the face mask (CV_8U, nonzero on the face) of the
 // `within` crop resampled to mask.cols x mask.rows; nullopt when the mask has
 // fewer than min_fraction of its pixels set.

@@ -39,47 +39,73 @@ FaceTracker::FaceTracker(FaceDetector* detector, const FaceTrackerOptions& optio
   if (options_.input_size < 2) throw Error("FaceTracker: input_size " + std::to_string(options_.input_size));
 }
 
+std::optional<CropBox> FaceTracker::detect_in(const cv::Mat& frame, const CropBox& around, float* score) {
+  const int n = detector_->input_size();
+  const std::vector<FaceDetection> found = detector_->detect(extract_crop(frame, around, n));
+  if (found.empty()) return std::nullopt;
+  FaceDetection d = found[0];
+  d.box = cv::Rect2d(crop_to_frame(around, n, d.box.tl()), crop_to_frame(around, n, d.box.br()));
+  for (auto& k : d.keypoints) k = crop_to_frame(around, n, k);
+  *score = d.score;
+  return crop_from_detection(d);
+}
+
 TrackedFrame FaceTracker::track(const cv::Mat& frame, double t) {
   if (frame.empty() || frame.type() != CV_8UC3) throw Error("FaceTracker: expected a CV_8UC3 frame");
   const int n = options_.input_size;
   TrackedFrame out;
-  CropBox measured;
+  std::optional<CropBox> measured;
   cv::Mat image, parsing;
   bool parsed = false;
   if (tracking_) {
-    // The previous crop, parsed; its face mask places this frame's.
-    image = extract_crop(frame, last_, n);
-    parsing = parse_(image);
-    parsed = true;
-    const std::optional<CropBox> m = crop_from_mask(face_pixels(parsing), last_, options_.min_mask_fraction);
-    if (m && std::abs(m->size / last_.size - 1) <= options_.max_size_change) {
-      measured = *m;
-      out.source = "mask";
-    } else {
-      tracking_ = false;  // lost: find the face again
+    // The detector on the previous crop, where the face is framed as in its calibration.
+    measured = detect_in(frame, last_, &out.score);
+    if (measured) {
+      out.source = "track";
+    } else if (has_mask_relation_) {
+      // The detector lost it in the window: the parsing's face mask places the crop,
+      // as the mask stood to the crop at the last detection.
+      image = extract_crop(frame, last_, n);
+      parsing = parse_(image);
+      parsed = true;
+      const std::optional<cv::Rect2d> m = mask_box(face_pixels(parsing), last_, options_.min_mask_fraction);
+      if (m) {
+        CropBox c;
+        c.size = mask_side_ * m->height;
+        c.cx = m->x + m->width / 2 + mask_dx_ * c.size;
+        c.cy = m->y + m->height / 2 + mask_dy_ * c.size;
+        if (std::abs(c.size / last_.size - 1) <= options_.max_size_change) measured = c, out.source = "mask";
+      }
     }
+    if (!measured) tracking_ = false;  // lost: search the whole frame
   }
   if (!tracking_) {
-    float score = 0;
-    const std::optional<CropBox> d = detect_crop(*detector_, frame, &score);
-    if (!d) {
+    measured = detect_crop(*detector_, frame, &out.score);
+    if (!measured) {
       out.reason = "no face found";
       smoother_.reset();
       return out;
     }
-    measured = *d;
     out.source = "detector";
-    out.score = score;
     parsed = false;
     smoother_.reset();
   }
-  const CropBox crop = options_.smooth ? smoother_.filter(measured, t) : measured;
+  const CropBox crop = options_.smooth ? smoother_.filter(*measured, t) : *measured;
   const bool moved = !parsed || std::abs(crop.cx - last_.cx) > options_.recrop_tolerance * crop.size ||
                      std::abs(crop.cy - last_.cy) > options_.recrop_tolerance * crop.size ||
                      std::abs(crop.size - last_.size) > options_.recrop_tolerance * crop.size;
   if (moved) {
     image = extract_crop(frame, crop, n);
     parsing = parse_(image);
+  }
+  if (out.source != "mask") {
+    // How the face mask stands to a crop the detector placed, for the frames it misses.
+    if (const std::optional<cv::Rect2d> m = mask_box(face_pixels(parsing), crop, options_.min_mask_fraction)) {
+      mask_side_ = crop.size / m->height;
+      mask_dx_ = (crop.cx - (m->x + m->width / 2)) / crop.size;
+      mask_dy_ = (crop.cy - (m->y + m->height / 2)) / crop.size;
+      has_mask_relation_ = true;
+    }
   }
   out.found = true;
   out.crop = crop;

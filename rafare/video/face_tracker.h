@@ -1,11 +1,21 @@
 #pragma once
-// Face tracking over video frames (rafare reconstruct --video): BlazeFace
+// Face tracking over video frames (rafare reconstruct --video). BlazeFace
 // (face_detector.h) finds the face in the first frame and wherever the track
-// is lost, each time twice (on the frame, then on the crop it gave, where
-// the face is framed as the detector's calibration was measured); in between
-// the face mask of the parsing of the previous crop places the next, and the
-// One Euro filter (face_framing.h) smooths the crop so that the mesh does not
-// jump. No torch: the parsing is a callback.
+// is lost, twice (on the whole frame, then on the crop that gave, where the
+// face is framed as the detector's calibration was measured). In between it
+// runs on the previous frame's crop only (a 128 px window, a few ms); where
+// it misses there, the face mask of that crop's parsing places the next crop,
+// as the mask stood to the crop at the last detection (so that a parsing
+// network's own bias cancels); where the mask is gone too, the track is lost.
+// The One Euro filter (face_framing.h) smooths the crop so that the mesh does
+// not jump. No torch: the parsing is a callback.
+//
+// Why not the mask alone between detections: with the 300-iteration parsing
+// network of tests/eval/test_video_reconstruction.cpp, the crop placed from
+// the previous crop's mask (the absolute calibration of face_framing.h)
+// grew from 112 to 179 px in 24 frames and left the moving head behind
+// (Chamfer 21.5 mm against 7.3 mm with the true crops): each crop's mask
+// feeds the next. The detector on the window has no such loop.
 #include <functional>
 #include <string>
 
@@ -28,7 +38,7 @@ struct FaceTrackerOptions {
 // One frame's crop and the model's input.
 struct TrackedFrame {
   bool found = false;
-  std::string source;    // "detector" or "mask"
+  std::string source;    // "detector" (the whole frame), "track" (the previous crop) or "mask"
   std::string reason;    // why not found
   float score = 0;       // the detector's probability (source detector)
   CropBox crop;          // in frame pixels
@@ -48,6 +58,9 @@ class FaceTracker {
   static std::optional<CropBox> detect_crop(FaceDetector& detector, const cv::Mat& image, float* score = nullptr);
 
  private:
+  std::optional<CropBox> detect_in(const cv::Mat& frame, const CropBox& around, float* score);
+  bool has_mask_relation_ = false;
+  double mask_side_ = 0, mask_dx_ = 0, mask_dy_ = 0;
   FaceDetector* detector_;
   FaceTrackerOptions options_;
   ParseFn parse_;

@@ -12,7 +12,6 @@ VideoReader::VideoReader(const std::string& path) : path_(path) {
   if (!std::filesystem::is_regular_file(path)) throw Error("video '" + path + "' not found");
   try {
     capture_.open(path, cv::CAP_FFMPEG);
-    if (!capture_.isOpened()) capture_.open(path, cv::CAP_ANY);
   } catch (const cv::Exception& e) {
     throw Error("video '" + path + "' cannot be opened: " + e.msg);
   }

@@ -30,6 +30,7 @@
 #include "rafare/render/image_resize.h"
 #include "tests/expect_error.h"
 #include "tests/subprocess.h"
+#include "tests/eval/test_bundles.h"
 #include "tests/temp_dir.h"
 
 namespace {
@@ -40,14 +41,6 @@ using rafare::testing::error_of;
 using rafare::testing::expect_mentions;
 using rafare::testing::run_command;
 using rafare::testing::TempDir;
-
-const char* kTinyYaml =
-    "data: {resolution: 128}\n"
-    "model:\n"
-    "  base: {num_stacks: 1, hg_depth: 1, stem_channels: 8, mid_channels: 16, features: 16, norm_groups: 4,\n"
-    "         mlp: [16, 8, 8, 8]}\n"
-    "  fine: {stem_channels: 8, mid_channels: 16, features: 16, norm_groups: 4, mlp: [16, 8, 8, 8]}\n"
-    "  normals: {resolution: 128, ngf: 4, n_downsample_global: 1, n_blocks_global: 1, n_blocks_local: 1}\n";
 
 // One dataset and one bundle for the whole suite (generation takes seconds).
 struct Fixture {
@@ -67,20 +60,7 @@ struct Fixture {
     id = rafare::dataset::sample_id(0);
     image = dataset + "/samples/" + id + "/image.png";
     parsing = dataset + "/samples/" + id + "/parsing.png";
-
-    const rafare::Config config = rafare::load_config(dir.write("tiny.yaml", kTinyYaml), {}, rafare::rafare_schema());
-    std::map<std::string, std::shared_ptr<torch::nn::Module>> nets;
-    torch::manual_seed(0);  // the untrained weights do not depend on what ran before
-    rafare::Checkpoint ck;
-    for (const char* name : {"base", "fine", "normal_front", "normal_back"}) {
-      nets[name] = rafare::default_module_factory(name, config);
-      ck.modules[name] = nets[name].get();
-    }
-    ck.state.stage = "normals";
-    ck.state.config_yaml = config.to_yaml();
-    const std::string ckpt = rafare::CheckpointManager(dir.path("ckpts"), 0).save(ck);
-    bundle = dir.path("bundle");
-    rafare::export_bundle(ckpt, bundle);
+    bundle = rafare::testing::untrained_tiny_bundle(dir);
   }
 };
 
@@ -195,7 +175,7 @@ TEST(Reconstructor, BadBundleAndInputAreErrors) {
   Fixture& f = fixture();
   expect_mentions(error_of([&] { re::Reconstructor("/nonexistent/bundle"); }), {"/nonexistent/bundle"});
   TempDir empty("rafare_empty_bundle");
-  empty.write("model.yaml", kTinyYaml);
+  empty.write("model.yaml", rafare::testing::kTinyModelYaml);
   expect_mentions(error_of([&] { re::Reconstructor(empty.root().string()); }), {"base.pth"});
   re::Reconstructor rec(f.bundle);
   const cv::Mat small(64, 64, CV_8UC3, cv::Scalar::all(0)), labels(64, 64, CV_8UC1, cv::Scalar::all(0));
@@ -222,32 +202,9 @@ TEST(Reconstructor, TrainedBundleCoarseToFineMatchesDense) {
     bundle = given, image_path = image, parsing_path = parsing;
     if (const char* mm = std::getenv("RAFARE_TEST_MM")) mm_per_unit = std::atof(mm);
   } else {
-    rafare::dataset::GeneratorOptions g;
-    g.out = dir.path("data");
-    g.count = 12;
-    g.resolution = 128;
-    g.grid = 128;
-    g.band = 0.04;
-    g.points = 20000;
-    g.seed = 4;
-    g.subdivision = 1;
-    rafare::dataset::make_dataset(g);
-    const rafare::Config c = rafare::load_config(
-        std::string(RAFARE_SOURCE_DIR) + "/configs/quick.yaml",
-        {"data.root=" + g.out, "data.resolution=128", "data.num_workers=0", "train.work_dir=" + dir.path("run"),
-         "train.fine.enabled=false", "train.normals.enabled=false", "train.val_period=0",
-         "train.checkpoint_period=0", "train.base.max_iters=600", "train.base.lr_steps=[200]",
-         "train.base.face_columns=true", "train.base.uniform_fraction=0.1", "train.base.uniform_clamp=0.04",
-         "train.base.truncation=0.04", "train.base.loss=l1", "model.base.hg_depth=3"},
-        rafare::rafare_schema());
-    rafare::RafareTrainerExtras quiet;
-    quiet.progress = false;
-    quiet.val_mesh_count = 0;
-    rafare::RafareTrainer trainer(c, quiet);
-    trainer.train();
-    bundle = dir.path("bundle");
-    rafare::export_bundle(rafare::CheckpointManager(dir.path("run/checkpoints")).resolve("last"), bundle);
-    const std::string sample = g.out + "/samples/" + rafare::dataset::sample_id(11);  // a test-split image
+    bundle = rafare::testing::trained_base_bundle(dir);
+    const std::string data = dir.path("data");
+    const std::string sample = data + "/samples/" + rafare::dataset::sample_id(11);  // a test-split image
     image_path = sample + "/image.png", parsing_path = sample + "/parsing.png";
     mm_per_unit = nlohmann::json::parse(rafare::read_file(sample + "/meta.json"))["mm_per_unit"].get<double>();
   }
