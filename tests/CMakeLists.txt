@@ -35,7 +35,7 @@ if(NOT RAFARE_SANITIZE)
   rafare_tests(program "")
 endif()
 # tests/cli runs the built `rafare` program.
-rafare_tests(cli rafare_benchmark)
+rafare_tests(cli "rafare_benchmark;rafare_video")
 if(RAFARE_WITH_TORCH)
   rafare_tests(data rafare_data)
   rafare_tests(nn rafare_nn)

@@ -11,6 +11,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/videoio.hpp>
 #include <sstream>
 
 #include "rafare/benchmark/cube_placement.h"
@@ -499,5 +500,40 @@ TEST(Cli, AMakeDatasetThatFailsMidwayLeavesTheEarlierDatasetIntact) {
             std::string::npos)
       << r.output;
   EXPECT_EQ(read_text(d / "mine" / "notes.txt"), "mine");
+  fs::remove_all(d);
+}
+
+// make-clip: the clip, each frame's true crop and ground truth, clip.csv;
+// and clean refusals.
+TEST(Cli, MakeClipWritesAClipWithItsGroundTruth) {
+  const fs::path d = temp("make_clip");
+  auto r = run("make-clip --out " + (d / "clip").string() + " --frames 6 --seed 2 --fps 12");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("wrote 6 frames (160x128, 12 fps, codec "), std::string::npos) << r.output;
+  cv::VideoCapture video((d / "clip/clip.mp4").string());
+  ASSERT_TRUE(video.isOpened());
+  EXPECT_EQ(video.get(cv::CAP_PROP_FRAME_COUNT), 6);
+  EXPECT_NEAR(video.get(cv::CAP_PROP_FPS), 12, 1e-6);
+  std::ifstream csv(d / "clip/clip.csv");
+  std::string line;
+  int rows = -1;
+  while (std::getline(csv, line)) ++rows;
+  EXPECT_EQ(rows, 6);
+  for (const char* f : {"crops/00000.png", "crops/00005.png", "gt/00000.obj", "gt/00005.obj"})
+    EXPECT_TRUE(fs::exists(d / "clip" / f)) << f;
+  EXPECT_EQ(cv::imread((d / "clip/crops/00003.png").string()).size(), cv::Size(112, 112));
+  // The head turns: the first and last ground truths differ; the crops are the head's image.
+  const auto first = geometry::read_mesh((d / "clip/gt/00000.obj").string());
+  const auto last = geometry::read_mesh((d / "clip/gt/00005.obj").string());
+  ASSERT_EQ(first.num_vertices(), last.num_vertices());
+  EXPECT_GT((first.vertices[0] - last.vertices[0]).norm(), 0.01);
+
+  r = run("make-clip --out " + (d / "clip").string() + " --frames 2");
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("give --overwrite"), std::string::npos) << r.output;
+  r = run("make-clip --out " + (d / "big").string() + " --frames 2 --head-pixels 200");
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("leaves the frame"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(d / "big"));
   fs::remove_all(d);
 }

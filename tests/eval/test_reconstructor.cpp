@@ -302,3 +302,30 @@ TEST(ReconstructCli, EndToEndWritesMeshesAndTimings) {
 }
 
 }  // namespace
+
+namespace {
+
+// --video's own refusals (the library's are in test_video_reconstruction).
+TEST(ReconstructCli, VideoNeedsAParserAnOutputFolderAndNoImage) {
+  Fixture& f = fixture();
+  int status = 0;
+  std::string out = run_command(rafare_bin() + " reconstruct --model " + f.bundle + " --video clip.mp4 --out " +
+                                    f.dir.path("v"),
+                                &status);
+  EXPECT_NE(status, 0);
+  expect_mentions(out, {"--video needs --parser"});
+  out = run_command(rafare_bin() + " reconstruct --model " + f.bundle + " --video clip.mp4 --image " + f.image +
+                        " --out " + f.dir.path("v"),
+                    &status);
+  EXPECT_NE(status, 0);
+  expect_mentions(out, {"--video 'clip.mp4' replaces --image"});
+  out = run_command(rafare_bin() + " reconstruct --model " + f.bundle + " --image " + f.image + " --parsing " +
+                        f.parsing + " --detect --detector /nonexistent.onnx --out " + f.dir.path("d.obj"),
+                    &status);
+  EXPECT_NE(status, 0);
+  expect_mentions(out, {"/nonexistent.onnx", "tools/setup.sh"});
+  EXPECT_FALSE(fs::exists(f.dir.path("d.obj")));
+  EXPECT_FALSE(fs::exists(f.dir.path("v")));
+}
+
+}  // namespace
