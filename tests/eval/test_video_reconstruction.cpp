@@ -194,7 +194,7 @@ void turning_head(const Trained& t) {
 
 // A still head with sensor noise: smoothing (the crop's One Euro filter and
 // the SDF's moving average) lowers the motion between consecutive meshes
-// (docs/video.md: 1.55 -> 0.40 and 1.85 -> 0.37 mm per frame in two runs).
+// (docs/video.md: 1.55-2.06 -> 0.37-0.40 mm per frame in three runs).
 void still_head(const Trained& t) {
   TempDir dir("rafare_video_still");
   const rafare::face::MorphableModel model(1);
