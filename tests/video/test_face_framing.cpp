@@ -143,3 +143,56 @@ TEST(FaceFraming, DetectionAndMaskGiveTheTrainingFramingOnUnseenFaces) {
 }
 
 }  // namespace
+
+namespace {
+
+// The tracker's mask path: after a detection, frames the detector cannot
+// read (blank) are placed by the parsing's face mask, which here moves 6 px
+// right per frame; when the mask is gone the track is lost and, with no face
+// in the frame, the frame is skipped.
+TEST(FaceTracker, FollowsTheFaceMaskWhereTheDetectorMissesAndLosesItWithoutOne) {
+  const rafare::face::MorphableModel model(1);
+  rafare::Random rng(3);
+  const int n = 256;
+  const rafare::dataset::RandomFace f = rafare::dataset::random_face(model, rng, {10, 5, 5}, n);
+  const rafare::render::RenderOutputs out =
+      rafare::render::render(f.mesh, rafare::render::OrthographicCamera(n, n), f.render_options);
+  rv::FaceDetector detector;
+  int frame = 0;
+  rv::FaceTrackerOptions o;
+  o.input_size = 128;
+  o.smooth = false;
+  rv::CropBox current;  // the crop the tracker parses next (the last one it returned)
+  // The parsing of that crop: the rendered labels moved 6 px right per frame; none from frame 4 on.
+  const rv::ParseFn parse = [&](const cv::Mat&) -> cv::Mat {
+    if (frame >= 4) return cv::Mat(o.input_size, o.input_size, CV_8UC1, cv::Scalar::all(0));
+    const cv::Mat shift = (cv::Mat_<double>(2, 3) << 1, 0, 6.0 * frame, 0, 1, 0);
+    cv::Mat labels;
+    cv::warpAffine(out.labels, labels, shift, out.labels.size(), cv::INTER_NEAREST, cv::BORDER_CONSTANT, 0);
+    return rv::extract_crop(labels, current, o.input_size, rafare::render::ResizeMode::kLabels);
+  };
+  rv::FaceTracker tracker(&detector, o, parse);
+  // Frame 0: the face; the detector places the crop (and the parse above reads it there).
+  const std::optional<rv::CropBox> first = rv::FaceTracker::detect_crop(detector, out.rgb);
+  ASSERT_TRUE(first);
+  current = *first;
+  rv::TrackedFrame t = tracker.track(out.rgb, 0.0);
+  ASSERT_TRUE(t.found);
+  EXPECT_EQ(t.source, "detector");
+  const double x0 = t.crop.cx;
+  const cv::Mat blank(n, n, CV_8UC3, cv::Scalar::all(128));
+  for (frame = 1; frame < 4; ++frame) {
+    current = t.crop;
+    t = tracker.track(blank, frame / 25.0);
+    ASSERT_TRUE(t.found) << "frame " << frame;
+    EXPECT_EQ(t.source, "mask") << "frame " << frame;
+    EXPECT_NEAR(t.crop.cx - x0, 6.0 * frame, 1.5) << "frame " << frame;
+    EXPECT_NEAR(t.crop.size, first->size, 0.03 * first->size) << "frame " << frame;
+  }
+  current = t.crop;
+  t = tracker.track(blank, 4 / 25.0);
+  EXPECT_FALSE(t.found);
+  EXPECT_EQ(t.reason, "no face found");
+}
+
+}  // namespace
