@@ -185,8 +185,16 @@ TEST(TrainProgram, ASecondRunOnABusyWorkDirRefusesAndAKilledRunLeavesNoStuckLock
       << second.out;
   ::kill(first, SIGKILL);
   rafare::testing::wait_for(first, std::chrono::seconds(20));
-  // The kernel dropped the killed run's lock: a resume takes the work dir.
-  const Result resumed = train(args + " train.checkpoint_period=100 --resume");
+  // The kernel dropped the killed run's lock: a resume takes the work dir
+  // (and trains two iterations past the killed run's last checkpoint, not
+  // to its 400, which took minutes beside the rest of the suite).
+  long last = 0;
+  for (const auto& e : fs::directory_iterator(w + "/checkpoints")) {
+    const std::string name = e.path().filename().string();
+    if (name.rfind("ckpt_", 0) == 0 && name.size() > 15) last = std::max(last, std::stol(name.substr(5, 10)));
+  }
+  ASSERT_GE(last, 2);
+  const Result resumed = train(args + " train.base.max_iters=" + std::to_string(last + 2) + " --resume");
   EXPECT_EQ(resumed.exit_code(), 0) << resumed.out;
   EXPECT_NE(resumed.out.find("resuming from"), std::string::npos) << resumed.out;
   EXPECT_FALSE(resumed.has("in use by another train process")) << resumed.out;
