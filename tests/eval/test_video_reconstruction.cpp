@@ -182,8 +182,10 @@ void turning_head(const Trained& t) {
   std::printf("24 frames: Chamfer %.3f mm tracked, %.3f mm as single images (%.3fx), %.3f mm with the true crops "
               "(%.3fx); %.2f frames/s\n",
               cd_video, cd_single, cd_video / cd_single, cd_true, cd_video / cd_true, s.frames_per_second);
-  EXPECT_LE(cd_video, 1.10 * cd_single);
-  EXPECT_LE(cd_video, 1.40 * cd_true);
+  // docs/video.md prints 1.06x (the target is 1.10x) and 1.34x; the
+  // figures were identical in every run here, the margin is for other CPUs.
+  EXPECT_LE(cd_video, 1.08 * cd_single);
+  EXPECT_LE(cd_video, 1.36 * cd_true);
 
   // video.mp4: input | reconstruction, the input's frames and rate.
   rv::VideoReader out(dir.path("out/video.mp4"));
