@@ -1,0 +1,100 @@
+// Boundary loops and their caps: analytic open shapes closed back into solids.
+#include "rafare/geometry/boundary_caps.h"
+
+#include <gtest/gtest.h>
+
+#include "rafare/core/error.h"
+#include "rafare/geometry/signed_distance.h"
+#include "tests/geometry/shapes.h"
+
+namespace rafare::geometry {
+namespace {
+
+double volume(const TriangleMesh& m) {
+  double v = 0;
+  for (const auto& f : m.faces) v += m.vertices[f[0]].dot(m.vertices[f[1]].cross(m.vertices[f[2]])) / 6;
+  return v;
+}
+
+// Drops the faces whose centroid satisfies `drop`.
+template <class F>
+TriangleMesh without(const TriangleMesh& m, F drop) {
+  TriangleMesh out = m;
+  out.faces.clear();
+  out.face_labels.clear();
+  for (size_t f = 0; f < m.faces.size(); ++f) {
+    const auto& t = m.faces[f];
+    if (drop((m.vertices[t[0]] + m.vertices[t[1]] + m.vertices[t[2]]) / 3)) continue;
+    out.faces.push_back(t);
+    if (!m.face_labels.empty()) out.face_labels.push_back(m.face_labels[f]);
+  }
+  return out;
+}
+
+// A box without its top and bottom is a tube with two square loops; the
+// caps are flat, so the closed tube has the box's volume exactly.
+TEST(BoundaryCaps, AnOpenTubeClosesToTheBoxVolume) {
+  const Eigen::Vector3d lo(-0.3, -0.5, -0.2), hi(0.4, 0.6, 0.3);
+  const TriangleMesh tube = without(test_shapes::box(lo, hi, 4), [&](const Eigen::Vector3d& c) {
+    return std::abs(c.y() - lo.y()) < 1e-9 || std::abs(c.y() - hi.y()) < 1e-9;
+  });
+  EXPECT_FALSE(is_watertight_and_oriented(tube));
+  const auto loops = boundary_loops(tube);
+  ASSERT_EQ(loops.size(), 2u);
+  EXPECT_EQ(loops[0].size(), 16u);
+  EXPECT_EQ(loops[1].size(), 16u);
+  const TriangleMesh closed = cap_boundary_loops(tube, loops);
+  EXPECT_TRUE(is_watertight_and_oriented(closed));
+  EXPECT_EQ(euler_characteristic(closed), 2);
+  EXPECT_EQ(closed.vertices.size(), tube.vertices.size() + 2);
+  const Eigen::Vector3d ext = hi - lo;
+  EXPECT_NEAR(volume(closed), ext.x() * ext.y() * ext.z(), 1e-12);
+  EXPECT_TRUE(boundary_loops(closed).empty());
+}
+
+// A sphere cut open above y = 0.7: one loop; closed, inside and outside are
+// right everywhere, the points beyond the cut included.
+TEST(BoundaryCaps, ACutSphereHasItsInsideBack) {
+  TriangleMesh sphere = test_shapes::geodesic_sphere(8);
+  sphere.face_labels.assign(sphere.faces.size(), 1);
+  for (size_t f = 0; f < sphere.faces.size(); ++f)
+    if (sphere.vertices[sphere.faces[f][0]].y() > 0.5) sphere.face_labels[f] = 17;
+  const TriangleMesh open = without(sphere, [](const Eigen::Vector3d& c) { return c.y() > 0.7; });
+  const auto loops = boundary_loops(open);
+  ASSERT_EQ(loops.size(), 1u);
+  const TriangleMesh closed = cap_boundary_loops(open, loops);
+  ASSERT_TRUE(is_watertight_and_oriented(closed));
+  // The cap takes the label of the faces along the loop.
+  ASSERT_EQ(closed.face_labels.size(), closed.faces.size());
+  for (size_t f = open.faces.size(); f < closed.faces.size(); ++f) EXPECT_EQ(closed.face_labels[f], 17);
+  // A given label wins.
+  EXPECT_EQ(cap_boundary_loops(open, loops, {{9}}).face_labels.back(), 9);
+  const SignedDistance sdf(closed);
+  EXPECT_LT(sdf({0, 0, 0}), -0.5);
+  EXPECT_LT(sdf({0, 0.6, 0}), 0);          // under the cap
+  EXPECT_GT(sdf({0, 0.9, 0}), 0);          // above it, where the sphere was
+  EXPECT_GT(sdf({0.2, 0.95, 0.1}), 0);
+  EXPECT_GT(sdf({0, -1.1, 0}), 0);
+  // The loop runs against the faces' edges, so the cap is seen from outside.
+  EXPECT_GT(volume(closed), 0);
+}
+
+TEST(BoundaryCaps, ABowTieIsNamed) {
+  TriangleMesh m;
+  m.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {-1, 0, 0}, {0, -1, 0}};
+  m.faces = {{0, 1, 2}, {0, 3, 4}};
+  try {
+    boundary_loops(m);
+    FAIL() << "a bow tie must be refused";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("vertex 0"), std::string::npos) << e.what();
+  }
+  TriangleMesh flipped;
+  flipped.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}};
+  flipped.faces = {{0, 1, 2}, {0, 1, 3}};
+  EXPECT_THROW(boundary_loops(flipped), Error);
+  EXPECT_THROW(cap_boundary_loops(m, {{0, 1}}), Error);
+}
+
+}  // namespace
+}  // namespace rafare::geometry
