@@ -172,20 +172,6 @@ std::unique_ptr<HeadTemplate> build(int levels) {
   t->face_weight = attr.col(2);
   t->subdivision_levels = levels;
 
-  // Labels from the MediaPipe contours, tested in texture space where the
-  // contours are clean polygons.
-  auto polygon = [&](const std::vector<int>& ids) {
-    std::vector<Eigen::Vector2d> p;
-    for (int id : ids) p.emplace_back(face.uvs[id].cast<double>());
-    return p;
-  };
-  const auto lips_outer = polygon(MediapipeContours::lips_outer());
-  const auto lips_inner = polygon(MediapipeContours::lips_inner());
-  const auto l_eye = polygon(MediapipeContours::left_eye()), r_eye = polygon(MediapipeContours::right_eye());
-  const auto l_brow = polygon(MediapipeContours::left_brow()), r_brow = polygon(MediapipeContours::right_brow());
-  const double lip_mid_v = 0.5 * (face.uvs[MediapipeContours::kUpperLipInner].y() +
-                                  face.uvs[MediapipeContours::kLowerLipInner].y());
-  const double bridge_v = face.uvs[MediapipeContours::kNoseBridge].y();
   const auto& M = t->mesh;
   t->mesh.face_labels.resize(M.faces.size());
   for (size_t f = 0; f < M.faces.size(); ++f) {
@@ -197,33 +183,49 @@ std::unique_ptr<HeadTemplate> build(int levels) {
       p += M.vertices[M.faces[f][k]] / 3.0;
       w += t->face_weight[M.faces[f][k]] / 3.0;
     }
-    uint8_t label = kSkin;
-    if (w < 0.5) {
-      label = p.y() > c.y() - 3.0 ? kHair : kNeck;
-    } else if (point_in_polygon(uv, lips_inner)) {
-      label = kMouth;
-    } else if (point_in_polygon(uv, lips_outer)) {
-      label = uv.y() < lip_mid_v ? kUpperLip : kLowerLip;
-    } else if (point_in_polygon(uv, l_eye)) {
-      label = kLeftEye;
-    } else if (point_in_polygon(uv, r_eye)) {
-      label = kRightEye;
-    } else if (point_in_polygon(uv, l_brow)) {
-      label = kLeftBrow;
-    } else if (point_in_polygon(uv, r_brow)) {
-      label = kRightBrow;
-    } else {
-      // The nose: a wedge widening from the bridge to the alae.
-      const double v = uv.y(), du = std::abs(uv.x() - 0.5);
-      const double s = (v - bridge_v) / (0.585 - bridge_v);
-      if (s > 0.02 && s < 1.0 && du < 0.035 + 0.055 * s * s) label = kNose;
-    }
-    t->mesh.face_labels[f] = label;
+    t->mesh.face_labels[f] = head_label(uv, w, p, c);
   }
   return t;
 }
 
 }  // namespace
+
+uint8_t head_label(const Eigen::Vector2d& uv, double face_weight, const Eigen::Vector3d& position,
+                   const Eigen::Vector3d& head_center) {
+  // The MediaPipe contours, tested in texture space where they are clean polygons.
+  struct Polygons {
+    std::vector<Eigen::Vector2d> lips_outer, lips_inner, l_eye, r_eye, l_brow, r_brow;
+    double lip_mid_v = 0, bridge_v = 0;
+  };
+  static const Polygons P = [] {
+    const geometry::TriangleMesh face = mediapipe_face_mesh();
+    auto polygon = [&](const std::vector<int>& ids) {
+      std::vector<Eigen::Vector2d> p;
+      for (int id : ids) p.emplace_back(face.uvs[id].cast<double>());
+      return p;
+    };
+    Polygons q;
+    q.lips_outer = polygon(MediapipeContours::lips_outer());
+    q.lips_inner = polygon(MediapipeContours::lips_inner());
+    q.l_eye = polygon(MediapipeContours::left_eye()), q.r_eye = polygon(MediapipeContours::right_eye());
+    q.l_brow = polygon(MediapipeContours::left_brow()), q.r_brow = polygon(MediapipeContours::right_brow());
+    q.lip_mid_v = 0.5 * (face.uvs[MediapipeContours::kUpperLipInner].y() + face.uvs[MediapipeContours::kLowerLipInner].y());
+    q.bridge_v = face.uvs[MediapipeContours::kNoseBridge].y();
+    return q;
+  }();
+  if (face_weight < 0.5) return position.y() > head_center.y() - 3.0 ? kHair : kNeck;
+  if (point_in_polygon(uv, P.lips_inner)) return kMouth;
+  if (point_in_polygon(uv, P.lips_outer)) return uv.y() < P.lip_mid_v ? kUpperLip : kLowerLip;
+  if (point_in_polygon(uv, P.l_eye)) return kLeftEye;
+  if (point_in_polygon(uv, P.r_eye)) return kRightEye;
+  if (point_in_polygon(uv, P.l_brow)) return kLeftBrow;
+  if (point_in_polygon(uv, P.r_brow)) return kRightBrow;
+  // The nose: a wedge widening from the bridge to the alae.
+  const double v = uv.y(), du = std::abs(uv.x() - 0.5);
+  const double s = (v - P.bridge_v) / (0.585 - P.bridge_v);
+  if (s > 0.02 && s < 1.0 && du < 0.035 + 0.055 * s * s) return kNose;
+  return kSkin;
+}
 
 const HeadTemplate& head_template(int levels) {
   static std::mutex mutex;

@@ -43,6 +43,14 @@ struct HeadTemplate {
   int subdivision_levels = 0;
 };
 
+// The template's label rule (CelebAMask-HQ labels, core/labels.h) at a point
+// of a head with MediaPipe texture coordinate uv, face weight (HeadTemplate)
+// and position (cm, template frame): on the face patch (weight >= 0.5) the
+// parts inside the MediaPipe contours in texture space, a nose wedge, skin
+// elsewhere; off it hair above head_center.y - 3 cm and neck below.
+uint8_t head_label(const Eigen::Vector2d& uv, double face_weight, const Eigen::Vector3d& position,
+                   const Eigen::Vector3d& head_center);
+
 // Builds (once per level count, then cached; thread-safe) the closed head.
 // levels = 2 gives about 30k triangles.
 const HeadTemplate& head_template(int subdivision_levels = 2);
