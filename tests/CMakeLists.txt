@@ -74,5 +74,5 @@ if(NOT RAFARE_SANITIZE)
   add_test(NAME corpus.malformed_inputs
            COMMAND ${PROJECT_SOURCE_DIR}/tests/corpus/malformed_inputs.sh ${PROJECT_BINARY_DIR}/bin)
   set_tests_properties(corpus.malformed_inputs PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900
-                       ENVIRONMENT "RAFARE_CORPUS_CASES=87")
+                       ENVIRONMENT "RAFARE_CORPUS_CASES=91")
 endif()

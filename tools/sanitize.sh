@@ -35,5 +35,5 @@ export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:halt_on_error=1${ASAN_OPTIO
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1${UBSAN_OPTIONS:+:$UBSAN_OPTIONS}"
 # Targets not built (--ci) leave placeholder tests named <target>_NOT_BUILT.
 (cd build-sanitize && ctest --output-on-failure -j"$jobs" -E '_NOT_BUILT$' "$@")
-RAFARE_CORPUS_CASES=87 tests/corpus/malformed_inputs.sh build-sanitize/bin
+RAFARE_CORPUS_CASES=91 tests/corpus/malformed_inputs.sh build-sanitize/bin
 echo "sanitize: build $((built - start)) s, tests and corpus $(( $(date +%s) - built )) s"

@@ -24,8 +24,9 @@ int run_synthesize(int argc, char** argv) {
       ->required();
   app.add_option("--textures", o.textures, "folder of UV textures (.png, MediaPipe texture space)")->required();
   app.add_option("--out", o.out, "dataset folder to write")->required();
-  std::string model = "embedded";
-  app.add_option("--model", model, "the face model of the pairs' meshes: embedded (closed procedural heads)")
+  app.add_option("--model", o.model,
+                 "the face model of the pairs' meshes: embedded (closed procedural heads) or a FaceScape bilinear "
+                 "model .npz (closed at the neck, labelled and textured from the embedded template)")
       ->capture_default_str();
   app.add_option("--host-parsing", o.host_parsing, "folder of <image stem>.png parsing maps (CelebAMask-HQ labels)");
   app.add_option("--count", o.count, "pairs to attempt (0: one per host; more cycle through the hosts)")
@@ -56,10 +57,6 @@ int run_synthesize(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   }
-  if (model != "embedded")
-    throw rafare::Error("--model '" + model + "': pairs are made with the embedded model only (valid: embedded); the "
-                        "SDF samples need closed head meshes and the FaceScape bilinear model's are open at the neck. "
-                        "`rafare fit-landmarks --model FILE.npz` fits that model to landmarks.");
   o.shard = rafare::dataset::parse_shard(shard);
   rafare::synth::SynthesisStages stages;
 #ifdef RAFARE_WITH_TORCH

@@ -38,6 +38,7 @@ class BilinearFaceModel {
   int num_identity() const { return identity_; }
   int num_expression() const { return expressions_ - 1; }  // free weights (slice 0 is neutral)
   const std::vector<int>& landmarks() const { return landmarks_; }
+  const std::vector<Eigen::Vector3i>& faces() const { return faces_; }  // 0-based; empty without fv_indices
 
   // #V by 3 in the file's units; c: num_identity(), w: num_expression()
   // (throws rafare::Error on other sizes).

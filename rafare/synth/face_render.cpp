@@ -8,14 +8,14 @@
 
 namespace rafare::synth {
 
-render::RenderOutputs render_textured_face(const face::MorphableModel& model, geometry::TriangleMesh mesh,
+render::RenderOutputs render_textured_face(const face::HeadTemplate& head, geometry::TriangleMesh mesh,
                                            const cv::Mat& texture, const face::TextureParams& hair,
                                            const render::Lighting& lighting, int size) {
-  if (mesh.vertices.size() != model.head().mesh.vertices.size())
+  if (mesh.vertices.size() != head.mesh.vertices.size())
     throw Error("render_textured_face: the mesh has " + std::to_string(mesh.vertices.size()) +
-                " vertices, expected the model's " + std::to_string(model.head().mesh.vertices.size()));
+                " vertices, expected the model's " + std::to_string(head.mesh.vertices.size()));
   if (texture.empty() || texture.type() != CV_8UC3) throw Error("render_textured_face: the texture must be CV_8UC3");
-  mesh.colors = face::bake_vertex_colors(model.head(), texture, hair);
+  mesh.colors = face::bake_vertex_colors(head, texture, hair);
   render::RenderOptions ro;
   ro.lighting = lighting;
   ro.background_rgb = Eigen::Vector3f::Zero();

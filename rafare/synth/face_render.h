@@ -11,11 +11,12 @@
 
 namespace rafare::synth {
 
-// mesh: the fitted head in the cube frame (fitted_face.h), with the model's
-// topology; texture: CV_8UC3 BGR in MediaPipe's texture space (face_texture.h);
+// mesh: the fitted head in the cube frame (fitted_face.h), with the topology
+// of `head` (the model's: SynthesisFaceModel::head()), whose uvs and face
+// weights place the texture; texture: CV_8UC3 BGR in MediaPipe's texture space (face_texture.h);
 // hair colours the cap (texture params' hair). Renders at size x size with
 // `lighting` over a black background.
-render::RenderOutputs render_textured_face(const face::MorphableModel& model, geometry::TriangleMesh mesh,
+render::RenderOutputs render_textured_face(const face::HeadTemplate& head, geometry::TriangleMesh mesh,
                                            const cv::Mat& texture, const face::TextureParams& hair,
                                            const render::Lighting& lighting, int size);
 

@@ -30,7 +30,11 @@ geometry::TriangleMesh fitted_head_in_cube(const face::MorphableModel& model, co
   c.identity = fit.identity;
   c.expression = fit.expression;
   c.detail = detail;
-  geometry::TriangleMesh mesh = model.instance(c);
+  return mesh_in_cube(model.instance(c), fit, camera);
+}
+
+geometry::TriangleMesh mesh_in_cube(geometry::TriangleMesh mesh, const FitResult& fit, const FitCamera& camera) {
+  check_camera(camera);
   for (auto& v : mesh.vertices) v = fitted_point_in_cube(v, fit, camera);
   mesh.normals.clear();  // recomputed by whoever needs them
   return mesh;

@@ -20,6 +20,10 @@ namespace rafare::synth {
 // One model point (the model's units) in that cube frame.
 Eigen::Vector3d fitted_point_in_cube(const Eigen::Vector3d& model_point, const FitResult& fit, const FitCamera& camera);
 
+// A mesh in the model's frame (cm, template frame: SynthesisFaceModel::
+// instance) moved into that cube frame the same way, attributes kept.
+geometry::TriangleMesh mesh_in_cube(geometry::TriangleMesh model_mesh, const FitResult& fit, const FitCamera& camera);
+
 geometry::TriangleMesh fitted_head_in_cube(const face::MorphableModel& model, const FitResult& fit,
                                            const FitCamera& camera, const face::DetailParams& detail = {});
 

@@ -33,17 +33,16 @@ double lap(std::chrono::steady_clock::time_point* last) {
   return s;
 }
 
-
-std::vector<int> landmark_vertices(Eigen::Index count) {
-  if (count == 68) return ibug68_vertices();
-  std::vector<int> v(468);
-  for (int k = 0; k < 468; ++k) v[k] = k;
-  return v;
-}
-
 }  // namespace
 
 PseudoPair synthesize_pair(const face::MorphableModel& model, const HostImage& host,
+                           const std::vector<cv::Mat>& textures, const SynthesisStages& stages,
+                           const SynthesisOptions& o, Random& rng, SynthesisTimes* times, bool keep_debug) {
+  const SynthesisFaceModel borrowed(std::shared_ptr<const face::MorphableModel>(&model, [](const auto*) {}));
+  return synthesize_pair(borrowed, host, textures, stages, o, rng, times, keep_debug);
+}
+
+PseudoPair synthesize_pair(const SynthesisFaceModel& model, const HostImage& host,
                            const std::vector<cv::Mat>& textures, const SynthesisStages& stages,
                            const SynthesisOptions& o, Random& rng, SynthesisTimes* times, bool keep_debug) {
   if (textures.empty()) throw Error("synthesize: the texture set is empty");
@@ -62,8 +61,8 @@ PseudoPair synthesize_pair(const face::MorphableModel& model, const HostImage& h
   // The host at the pair's resolution, in the cube frame's pixel convention.
   const double s = static_cast<double>(R - 1) / (host.image.cols - 1);
   const cv::Mat image = render::resize_square(host.image, R, render::ResizeMode::kImage);
-  if (host.landmarks.rows() != 68 && host.landmarks.rows() != 468)
-    return skip(std::to_string(host.landmarks.rows()) + " landmarks, expected 68 (iBUG) or 468 (MediaPipe)");
+  std::string why;
+  if (!model.fits_landmarks(static_cast<int>(host.landmarks.rows()), &why)) return skip(why);
   if (host.landmarks.cols() != 2) return skip("landmarks are not N x 2");
   const Eigen::MatrixXd landmarks = host.landmarks * s;
   for (Eigen::Index k = 0; k < landmarks.rows(); ++k)
@@ -73,7 +72,7 @@ PseudoPair synthesize_pair(const face::MorphableModel& model, const HostImage& h
   if (keep_debug) pair.debug["0_host"] = image;
 
   // 1. Fit.
-  const LinearFaceModel lin = LinearFaceModel::from(model, landmark_vertices(landmarks.rows()));
+  const LinearFaceModel lin = model.landmark_model(static_cast<int>(landmarks.rows()));
   FitCamera camera;
   camera.width = camera.height = R;
   const FitResult fit = fit_landmarks(lin, landmarks, camera, o.fit);
@@ -81,8 +80,9 @@ PseudoPair synthesize_pair(const face::MorphableModel& model, const HostImage& h
   t->fit += lap(&last);
   if (!fit.converged) return skip("the fit did not converge: " + fit.failure);
   face::DetailParams detail;
-  if (o.random_detail) detail = model.sample(rng).detail;
-  geometry::TriangleMesh mesh = fitted_head_in_cube(model, fit, camera, detail);
+  if (o.random_detail) detail = model.sample_detail(rng);
+  const geometry::TriangleMesh model_mesh = model.instance(fit.identity, fit.expression, detail);
+  geometry::TriangleMesh mesh = mesh_in_cube(model_mesh, fit, camera);
   for (const auto& v : mesh.vertices)
     if (!v.allFinite() || v.cwiseAbs().maxCoeff() >= 0.995) {
       std::ostringstream why;
@@ -96,7 +96,7 @@ PseudoPair synthesize_pair(const face::MorphableModel& model, const HostImage& h
   const face::TextureParams hair = face::TextureParams::sample(rng);
   nlohmann::json light_meta;
   const render::Lighting lighting = dataset::random_lighting(rng, &light_meta);
-  const render::RenderOutputs ren = render_textured_face(model, mesh, textures[texture_index], hair, lighting, R);
+  const render::RenderOutputs ren = render_textured_face(model.head(), mesh, textures[texture_index], hair, lighting, R);
   t->render += lap(&last);
   if (keep_debug) pair.debug["1_render"] = ren.rgb;
 
@@ -166,10 +166,8 @@ PseudoPair synthesize_pair(const face::MorphableModel& model, const HostImage& h
   // S R (v - c) + head_center, S = 10 / mm_per_unit, c the model head's
   // bounding-box centre (cm).
   const double half = (R - 1) / 2.0, S = fit.pose.scale / half;
-  face::FaceCoefficients coeffs;
-  coeffs.identity = fit.identity, coeffs.expression = fit.expression, coeffs.detail = detail;
   Eigen::Vector3d lo, hi;
-  geometry::bounds(model.instance(coeffs), &lo, &hi);
+  geometry::bounds(model_mesh, &lo, &hi);
   const Eigen::Vector3d c = 0.5 * (lo + hi);
   const Eigen::Matrix3d& Rot = fit.pose.rotation;
   const Eigen::Vector3d b(fit.pose.translation.x() / half - 1, 1 - fit.pose.translation.y() / half, 0);
@@ -185,6 +183,7 @@ PseudoPair synthesize_pair(const face::MorphableModel& model, const HostImage& h
   meta["model"]["expression"] = fit.expression;
   meta["model"]["expression_names"] = model.expression_names();
   meta["model"]["detail"] = dataset::detail_meta(detail);
+  meta["model"]["source"] = model.describe();
   meta["lighting"] = light_meta;
   meta["synthesis"] = {{"host", host.id},
                        {"fit_rms_px", fit.rms},

@@ -28,6 +28,7 @@
 #include "rafare/geometry/triangle_mesh.h"
 #include "rafare/synth/edge_warp.h"
 #include "rafare/synth/landmark_fitting.h"
+#include "rafare/synth/synthesis_face_model.h"
 
 namespace rafare::synth {
 
@@ -48,7 +49,7 @@ struct SynthesisOptions {
   // M smaller than this fraction of the rendered face F: the host's parsing
   // and the fit disagree (a failed parsing or fit), skipped.
   double min_region_coverage = 0.6;
-  bool random_detail = true;       // the model's random skin detail on the fitted shape
+  bool random_detail = true;       // the model's random skin detail on the fitted shape (embedded model only)
 };
 
 struct HostImage {
@@ -73,11 +74,16 @@ struct PseudoPair {
 };
 
 // textures: CV_8UC3 UV textures (at least one). Skips (ok false, reason set)
-// a host whose landmark count is neither 68 nor 468, whose landmarks leave
+// a host whose landmark count the model cannot fit (68, or 468 for the embedded model), whose landmarks leave
 // the image, whose fit does not converge, whose fitted head leaves the cube,
 // whose parsing is missing or of the wrong size, or whose region M is
 // (nearly) empty or covers less than min_region_coverage of the rendered face; throws rafare::Error only on invalid arguments (no texture,
 // a non-square or empty image).
+PseudoPair synthesize_pair(const SynthesisFaceModel& model, const HostImage& host,
+                           const std::vector<cv::Mat>& textures, const SynthesisStages& stages,
+                           const SynthesisOptions& options, Random& rng, SynthesisTimes* times = nullptr,
+                           bool keep_debug = false);
+// The same with the embedded model.
 PseudoPair synthesize_pair(const face::MorphableModel& model, const HostImage& host,
                            const std::vector<cv::Mat>& textures, const SynthesisStages& stages,
                            const SynthesisOptions& options, Random& rng, SynthesisTimes* times = nullptr,

@@ -49,6 +49,7 @@ SynthesizeSummary synthesize_dataset(const SynthesizeOptions& o, const Synthesis
                                      const std::function<void(int, int)>& progress) {
   validate(o);
   const auto start = std::chrono::steady_clock::now();
+  const SynthesisFaceModel model = SynthesisFaceModel::open(o.model, o.subdivision);
   const std::vector<HostEntry> hosts = list_hosts(o.hosts, o.landmarks, o.host_parsing);
   if (!stages.parse && o.host_parsing.empty())
     throw Error("synthesize: the hosts need a parsing: give --host-parsing DIR (label maps) or --parser BUNDLE (a parsing network)");
@@ -66,7 +67,6 @@ SynthesizeSummary synthesize_dataset(const SynthesizeOptions& o, const Synthesis
   if (o.overwrite) fs::remove(root / "dataset.yaml"), fs::remove(root / "shard.yaml");
   if (!o.debug_dir.empty()) fs::create_directories(o.debug_dir);
 
-  const face::MorphableModel model(o.subdivision);
   const int count = o.count > 0 ? o.count : static_cast<int>(hosts.size());
   std::vector<ReportRow> rows(count);
   SynthesizeSummary summary;
@@ -150,10 +150,11 @@ SynthesizeSummary synthesize_dataset(const SynthesizeOptions& o, const Synthesis
   std::snprintf(yaml, sizeof yaml,
                 "# Written by `rafare synthesize`; layout in datasets/README.md.\n"
                 "generator: rafare-synthesize\ngenerator_version: %d\ncount: @COUNT@\nresolution: %d\ngrid: %d\n"
-                "band: %.10g\npoints: %d\nseed: %llu\nsubdivision: %d\nattempted: %d\n"
+                "band: %.10g\npoints: %d\nseed: %llu\nmodel: %s\nsubdivision: %d\nattempted: %d\n"
                 "splits: {train: @TRAIN@, val: @VAL@, test: @TEST@}\n",
                 dataset::kGeneratorVersion, o.pair.resolution, o.sampling.grid, o.sampling.band, o.sampling.points,
-                static_cast<unsigned long long>(o.seed), o.subdivision, count);
+                static_cast<unsigned long long>(o.seed),
+                model.is_embedded() ? "embedded" : fs::path(o.model).filename().string().c_str(), o.subdivision, count);
   parts.yaml_template = yaml;
   dataset::write_dataset_parts(parts, o.shard);
   summary.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

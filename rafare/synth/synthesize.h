@@ -22,7 +22,10 @@ struct SynthesizeOptions {
   int count = 0;               // pairs to attempt; 0 = one per host; more cycle through the hosts
   int jobs = 0;                // parallel pairs; 0 = all cores
   uint64_t seed = 0;
-  int subdivision = 2;         // of the face model
+  // The pairs' face model: "embedded" or a FaceScape bilinear model .npz
+  // (synthesis_face_model.h).
+  std::string model = "embedded";
+  int subdivision = 2;         // of the embedded model (and of the template FaceScape's labels come from)
   SynthesisOptions pair;
   dataset::SdfSampling sampling;
   bool overwrite = false;

@@ -245,6 +245,11 @@ check npz_not_a_zip f3.obj model_text.npz -- $R fit-landmarks --landmarks lm_ok.
 check npz_missing_arrays f4.obj model_empty.npz -- $R fit-landmarks --landmarks lm_ok.txt --size 64 --model model_empty.npz --out f4.obj
 check npz_truncated f5.obj model_trunc.npz -- $R fit-landmarks --landmarks lm_ok.txt --size 64 --model model_trunc.npz --out f5.obj
 check npz_partial_model f6.obj model_ok_part.npz -- $R fit-landmarks --landmarks lm_ok.txt --size 64 --model model_ok_part.npz --out f6.obj
+# The same files as synthesize's face model: refused before any host is read.
+check synth_npz_not_a_zip s1 model_text.npz -- $R synthesize --hosts . --landmarks . --textures . --host-parsing . --model model_text.npz --out s1
+check synth_npz_missing_arrays s2 model_empty.npz shape_bm_core -- $R synthesize --hosts . --landmarks . --textures . --host-parsing . --model model_empty.npz --out s2
+check synth_npz_truncated s3 model_trunc.npz -- $R synthesize --hosts . --landmarks . --textures . --host-parsing . --model model_trunc.npz --out s3
+check synth_model_kind s4 flame.pkl "expected embedded or a FaceScape" -- $R synthesize --hosts . --landmarks . --textures . --host-parsing . --model flame.pkl --out s4
 # OBJ / PLY
 check obj_index_out_of_range s3.npy index_out.obj -- $R sdf --mesh index_out.obj --grid 8 --out s3.npy
 check obj_negative_index s4.npy index_neg.obj -- $R sdf --mesh index_neg.obj --grid 8 --out s4.npy

@@ -11,6 +11,13 @@
 #include "../temp_dir.h"
 #include "rafare/dataset/dataset_shard.h"
 #include "tests/file_tree.h"
+#include "tests/synth/facescape_like_model.h"
+#include "rafare/core/labels.h"
+#include "rafare/core/npy.h"
+#include "rafare/geometry/mesh_io.h"
+#include "rafare/geometry/signed_distance.h"
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 namespace fs = std::filesystem;
 
@@ -98,6 +105,59 @@ TEST(Synthesize, TwoPartsMergedAreTheSingleRunByteForByte) {
   dataset::merge_datasets(dir.path("merged"), {dir.path("part1"), dir.path("part0")});
   rafare::testing::expect_same_files(dir.path("single"), dir.path("merged"));
   EXPECT_NE(read(dir.path("merged/synthesis_report.csv")).find("3,000003,skipped"), std::string::npos);
+}
+
+// Pairs from the FaceScape bilinear model (a numpy-made file of its layout,
+// open at the neck): closed meshes whose SDF samples are exact, the
+// template's labels in the parsing, the model recorded in meta.json; made in
+// two parts and merged they are the single run byte for byte.
+TEST(Synthesize, PairsFromTheFacescapeModelAreClosedLabelledAndSharded) {
+  rafare::testing::TempDir dir("rafare_synthesize_facescape");
+  HostSetOptions h;
+  h.out = dir.path("hosts");
+  h.count = 4;
+  h.resolution = 160;
+  h.textures = 2;
+  make_host_set(h);
+  SynthesizeOptions o = options(dir);
+  o.model = rafare::testing::facescape_like_model(dir);
+  o.subdivision = 2;
+  o.out = dir.path("single");
+  const SynthesizeSummary s = synthesize_dataset(o, {});
+  EXPECT_EQ(s.attempted, 4);
+  EXPECT_EQ(s.made, 4) << read(dir.path("single/synthesis_report.csv"));
+  EXPECT_NE(read(dir.path("single/dataset.yaml")).find("model: facescape_like.npz"), std::string::npos);
+  for (const auto& e : fs::directory_iterator(dir.path("single/samples"))) {
+    const fs::path d = e.path();
+    const nlohmann::json meta = nlohmann::json::parse(read((d / "meta.json").string()));
+    EXPECT_EQ(meta["model"]["source"]["kind"], "facescape_bilinear");
+    EXPECT_EQ(meta["model"]["source"]["caps"][0]["label"], "neck");
+    const geometry::TriangleMesh mesh = geometry::read_obj((d / "mesh.obj").string());
+    EXPECT_TRUE(geometry::is_watertight_and_oriented(mesh)) << d;
+    // The SDF samples against the winding-number sign: right where the
+    // neck is closed too.
+    std::vector<int64_t> shape;
+    const auto rows = read_npy_as<float>((d / "sdf_samples.npy").string(), &shape, {-1, 5});
+    const geometry::SignedDistance sdf(mesh, geometry::SignRule::kWindingNumber);
+    double worst = 0;
+    for (int64_t n = 0; n < shape[0]; n += 7)
+      worst = std::max(worst, std::abs(sdf(Eigen::Vector3d(rows[5 * n], rows[5 * n + 1], rows[5 * n + 2])) - rows[5 * n + 3]));
+    EXPECT_LT(worst, 1e-5) << d;
+    // The parsing holds the face's parts inside the blend region (both eyes
+    // where the head is turned less than 30 degrees).
+    const cv::Mat parsing = cv::imread((d / "parsing.png").string(), cv::IMREAD_UNCHANGED);
+    const bool frontal = std::abs(meta["yaw"].get<double>()) < 30;
+    for (int l : {kLeftEye, kRightEye, kNose, kUpperLip, kLowerLip, kLeftBrow, kRightBrow})
+      if (frontal || l == kNose || l == kUpperLip)
+        EXPECT_GT(cv::countNonZero(parsing == l), 3) << d << " " << kLabelNames[l];
+  }
+  for (int k = 0; k < 2; ++k) {
+    o.out = dir.path("part" + std::to_string(k));
+    o.shard = dataset::parse_shard(std::to_string(k) + "/2");
+    synthesize_dataset(o, {});
+  }
+  dataset::merge_datasets(dir.path("merged"), {dir.path("part0"), dir.path("part1")});
+  rafare::testing::expect_same_files(dir.path("single"), dir.path("merged"));
 }
 
 TEST(Synthesize, BadOptionsNameTheFlag) {
