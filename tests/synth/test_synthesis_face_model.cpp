@@ -104,8 +104,13 @@ TEST(SynthesisFaceModel, LabelsAndTextureCoordinatesAreTheSourceHeads) {
     if (count[l]) std::printf(" %s %.3f", kLabelNames[l], static_cast<double>(hit[l]) / count[l]);
   std::printf("\n");
   EXPECT_GT(agree, 0.99);  // printed 0.996
-  for (int l : {kLeftEye, kRightEye, kNose, kUpperLip, kLowerLip, kLeftBrow, kRightBrow, kSkin, kHair, kNeck})
-    EXPECT_GT(static_cast<double>(hit[l]) / std::max(1, count[l]), 0.85) << kLabelNames[l];
+  // Printed: eyes and nose 1.000, brows 0.969, mouth 0.887, lips 0.98, skin, hair and neck 0.998-1.000.
+  const std::vector<std::pair<int, double>> floor = {{kLeftEye, 0.99},  {kRightEye, 0.99}, {kNose, 0.99},
+                                                     {kLeftBrow, 0.96}, {kRightBrow, 0.96}, {kMouth, 0.88},
+                                                     {kUpperLip, 0.97}, {kLowerLip, 0.97}, {kSkin, 0.99},
+                                                     {kHair, 0.99},     {kNeck, 0.99}};
+  for (const auto& [l, least] : floor)
+    EXPECT_GT(static_cast<double>(hit[l]) / std::max(1, count[l]), least) << kLabelNames[l];
   std::vector<double> err;
   double weight_err = 0;
   const size_t nv = fw.size();

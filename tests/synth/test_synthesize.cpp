@@ -44,17 +44,22 @@ SynthesizeOptions options(const rafare::testing::TempDir& dir) {
   return o;
 }
 
+// An embedded host set of `count` 160 px hosts with two textures in dir/hosts.
+void make_hosts(const rafare::testing::TempDir& dir, int count) {
+  HostSetOptions h;
+  h.out = dir.path("hosts");
+  h.count = count;
+  h.resolution = 160;
+  h.textures = 2;
+  make_host_set(h);
+}
+
 // A host folder with four good hosts, one without landmarks and one whose
 // landmarks leave the image: four pairs in the dataset layout, two report
 // rows that say why, no temporary folder left.
 TEST(Synthesize, WritesTheDatasetLayoutAndReportsSkippedHosts) {
   rafare::testing::TempDir dir("rafare_synthesize");
-  HostSetOptions h;
-  h.out = dir.path("hosts");
-  h.count = 6;
-  h.resolution = 160;
-  h.textures = 2;
-  make_host_set(h);
+  make_hosts(dir, 6);
   fs::remove(dir.path("hosts/landmarks/000002.pts"));
   {
     std::ofstream f(dir.path("hosts/landmarks/000004.txt"));
@@ -85,12 +90,7 @@ TEST(Synthesize, WritesTheDatasetLayoutAndReportsSkippedHosts) {
 // hosts and the report included, byte for byte.
 TEST(Synthesize, TwoPartsMergedAreTheSingleRunByteForByte) {
   rafare::testing::TempDir dir("rafare_synthesize_shard");
-  HostSetOptions h;
-  h.out = dir.path("hosts");
-  h.count = 5;
-  h.resolution = 160;
-  h.textures = 2;
-  make_host_set(h);
+  make_hosts(dir, 5);
   fs::remove(dir.path("hosts/landmarks/000003.pts"));  // one skipped host
   SynthesizeOptions o = options(dir);
   o.out = dir.path("single");
@@ -113,12 +113,7 @@ TEST(Synthesize, TwoPartsMergedAreTheSingleRunByteForByte) {
 // two parts and merged they are the single run byte for byte.
 TEST(Synthesize, PairsFromTheFacescapeModelAreClosedLabelledAndSharded) {
   rafare::testing::TempDir dir("rafare_synthesize_facescape");
-  HostSetOptions h;
-  h.out = dir.path("hosts");
-  h.count = 4;
-  h.resolution = 160;
-  h.textures = 2;
-  make_host_set(h);
+  make_hosts(dir, 4);
   SynthesizeOptions o = options(dir);
   o.model = rafare::testing::facescape_like_model(dir);
   o.subdivision = 2;
