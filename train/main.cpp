@@ -200,7 +200,16 @@ int main(int argc, char** argv) {
                                      : "");
     }
     if (!load_from.empty()) {
+      // The loaded modules of stages switched off go along, frozen, into this
+      // run's checkpoints and export (fine-tuning one stage keeps the others).
+      const auto carried = trainer.carry_modules(rafare::checkpoint_module_names(load_from));
       const auto report = rafare::load_weights_only(load_from, trainer.checkpoint_modules());
+      if (writer && !carried.empty()) {
+        std::string list;
+        for (const auto& n : carried) list += (list.empty() ? "" : ", ") + n;
+        std::fprintf(stderr, "train: carrying %s from %s, frozen (no enabled stage trains them)\n", list.c_str(),
+                     load_from.c_str());
+      }
       if (writer) {
         std::fprintf(stderr, "train: loaded %zu tensors from %s; missing %zu, unexpected %zu\n", report.loaded.size(),
                      load_from.c_str(), report.missing.size(), report.unexpected.size());

@@ -128,6 +128,26 @@ std::pair<double, double> normal_angles(const rafare::eval::Reconstruction& r, c
   }
   return {angle[0], angle[1]};
 }
+
+// The normal nets' maps as the dataset stores them (render/renderer.h's 8-bit
+// code, 0 outside the face mask), for a look beside the sample's own.
+void write_normal_maps(const rafare::eval::Reconstruction& r, const std::string& stem) {
+  const at::Tensor* pred[2] = {&r.normal_front, &r.normal_back};
+  const char* suffix[2] = {".normal_front.png", ".normal_back.png"};
+  for (int side = 0; side < 2; ++side) {
+    const at::Tensor n = pred[side]->detach().to(at::kCPU, at::kDouble).squeeze(0).contiguous();  // [3, S, S]
+    const at::Tensor mask = r.normal_mask.detach().to(at::kCPU, at::kFloat).reshape({n.size(1), n.size(2)});
+    const auto a = n.accessor<double, 3>();
+    const auto m = mask.accessor<float, 2>();
+    cv::Mat png(static_cast<int>(n.size(1)), static_cast<int>(n.size(2)), CV_8UC3, cv::Scalar(0, 0, 0));
+    for (int y = 0; y < png.rows; ++y)
+      for (int x = 0; x < png.cols; ++x) {
+        const Eigen::Vector3d v(a[0][y][x], a[1][y][x], a[2][y][x]);
+        if (m[y][x] > 0.5f && v.norm() > 1e-8) png.at<cv::Vec3b>(y, x) = rafare::render::encode_normal(v.normalized());
+      }
+    rafare::render::write_png(stem + suffix[side], png);
+  }
+}
 #endif
 
 int run_evaluate(int argc, char** argv) {
@@ -293,6 +313,7 @@ int run_evaluate(int argc, char** argv) {
         const auto r = rec.reconstruct(rafare::render::resize_square(image, size, ResizeMode::kImage),
                                        rafare::render::resize_square(parsing, size, ResizeMode::kLabels), oc);
         if (r.used_normals && !gt_normals) {
+          write_normal_maps(r, (fs::path(pred_dir) / c.id).string());
           const auto [front, back] = normal_angles(r, sample);
           if (front >= 0) {
             char line[160];
@@ -312,6 +333,7 @@ int run_evaluate(int argc, char** argv) {
                     suite.cases.size(), r.timing.total);
       } catch (const Error& e) {
         fs::remove(target);  // a stale mesh of an earlier run must not be evaluated
+        for (const char* suffix : {".normal_front.png", ".normal_back.png"}) fs::remove(fs::path(pred_dir) / (c.id + suffix));
         for (int row : {base_row[m], base_fine_row[m]})
           if (row >= 0) fs::remove(fs::path(dirs[row]) / (c.id + ".obj"));
         std::fprintf(stderr, "rafare evaluate: %s: %s: reconstruction failed: %s\n", method.c_str(),

@@ -418,6 +418,14 @@ std::string CheckpointManager::load(const std::string& path_or_last, Checkpoint&
 
 CheckpointState read_checkpoint_state(const std::string& path) { return FileReader(path).state(); }
 
+std::vector<std::string> checkpoint_module_names(const std::string& path) {
+  FileReader r(resolve_checkpoint_path(path));
+  std::vector<std::string> names;
+  for (const auto& e : r.dict("modules")) names.push_back(e.key().toStringRef());
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
 WeightsLoadReport load_weights_only(const std::string& path,
                                     const std::map<std::string, torch::nn::Module*>& targets) {
   FileReader r(resolve_checkpoint_path(path));

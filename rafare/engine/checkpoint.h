@@ -144,6 +144,10 @@ std::string resolve_checkpoint_path(const std::string& given);
 // Reads a checkpoint's state only (no modules or optimizers are touched).
 CheckpointState read_checkpoint_state(const std::string& path);
 
+// The names of the modules a checkpoint holds ("base", "normal_front", ...),
+// sorted; `path` as resolve_checkpoint_path takes it.
+std::vector<std::string> checkpoint_module_names(const std::string& path);
+
 // Loads the weights of the checkpoint's modules into `modules` (the
 // --load-from of fine-tuning; `path` as resolve_checkpoint_path takes it):
 // optimizer, schedules and counters are ignored.

@@ -89,26 +89,13 @@ RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
       if (s.name == name) return true;
     return false;
   };
-  if (enabled("base") || enabled("fine")) {
-    if (model_.type == "occupancy") {
-      occupancy_ = models::OccupancyNet(model_.occupancy);
-      nn::init_weights(*occupancy_, seed);
-      occupancy_->to(device_, dtype_);
-    } else {
-      base_ = models::BaseSdfNet(model_.base);
-      nn::init_weights(*base_, seed);
-      base_->to(device_, dtype_);
-    }
-  }
+  if (enabled("base") || enabled("fine")) build_base();
   if (enabled("fine")) {
     if (model_.type == "occupancy") throw Error("train.fine.enabled: the fine stage needs model.type = sdf");
-    fine_ = models::FineSdfNet(model_.fine);
-    nn::init_weights(*fine_, seed + 1);
-    fine_->to(device_, dtype_);
+    build_fine();
   }
   if (enabled("normals")) {
-    normal_front_ = nn::LocalEnhancer(nn::LocalEnhancerOptions(model_.normal_net).seed(seed + 2));
-    normal_back_ = nn::LocalEnhancer(nn::LocalEnhancerOptions(model_.normal_net).seed(seed + 3));
+    build_normal_nets();
     if (model_.normals_gan) {
       disc_front_ = nn::MultiscaleDiscriminator(nn::MultiscaleDiscriminatorOptions(model_.discriminator).seed(seed + 4));
       disc_back_ = nn::MultiscaleDiscriminator(nn::MultiscaleDiscriminatorOptions(model_.discriminator).seed(seed + 5));
@@ -126,8 +113,6 @@ RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
       }
       vgg_->to(device_, dtype_);
     }
-    normal_front_->to(device_, dtype_);
-    normal_back_->to(device_, dtype_);
   }
 
   const auto workers = static_cast<size_t>(config.get_int("data.num_workers"));
@@ -256,6 +241,66 @@ std::map<std::string, double> RafareTrainer::mean_losses(std::map<std::string, d
 }
 
 RafareTrainer::~RafareTrainer() = default;
+
+void RafareTrainer::build_base() {
+  const uint64_t seed = options().seed;
+  if (model_.type == "occupancy") {
+    occupancy_ = models::OccupancyNet(model_.occupancy);
+    nn::init_weights(*occupancy_, seed);
+    occupancy_->to(device_, dtype_);
+  } else {
+    base_ = models::BaseSdfNet(model_.base);
+    nn::init_weights(*base_, seed);
+    base_->to(device_, dtype_);
+  }
+}
+
+void RafareTrainer::build_fine() {
+  fine_ = models::FineSdfNet(model_.fine);
+  nn::init_weights(*fine_, options().seed + 1);
+  fine_->to(device_, dtype_);
+}
+
+void RafareTrainer::build_normal_nets() {
+  const uint64_t seed = options().seed;
+  normal_front_ = nn::LocalEnhancer(nn::LocalEnhancerOptions(model_.normal_net).seed(seed + 2));
+  normal_back_ = nn::LocalEnhancer(nn::LocalEnhancerOptions(model_.normal_net).seed(seed + 3));
+  normal_front_->to(device_, dtype_);
+  normal_back_->to(device_, dtype_);
+}
+
+std::vector<std::string> RafareTrainer::carry_modules(const std::vector<std::string>& names) {
+  auto named = [&](const char* n) { return std::find(names.begin(), names.end(), n) != names.end(); };
+  std::vector<std::string> carried;
+  std::vector<torch::nn::Module*> built;
+  if (named("base") && !base_net()) {
+    build_base();
+    built.push_back(base_net());
+    carried.emplace_back("base");
+  }
+  // f_fine reads f_base's features: without a base it cannot be used.
+  if (named("fine") && !fine_ && model_.type != "occupancy" && base_net()) {
+    build_fine();
+    built.push_back(fine_.get());
+    carried.emplace_back("fine");
+  }
+  if ((named("normal_front") || named("normal_back")) && !normal_front_) {
+    build_normal_nets();
+    built.push_back(normal_front_.get());
+    built.push_back(normal_back_.get());
+    carried.emplace_back("normal_front");
+    carried.emplace_back("normal_back");
+  }
+  for (torch::nn::Module* m : built) {
+    m->eval();
+    for (auto& p : m->parameters()) p.set_requires_grad(false);
+  }
+  return carried;
+}
+
+void RafareTrainer::prepare_resume(const std::string& checkpoint_path) {
+  carry_modules(checkpoint_module_names(checkpoint_path));
+}
 
 models::PixelAlignedNetImpl* RafareTrainer::base_net() {
   if (occupancy_) return occupancy_.get();

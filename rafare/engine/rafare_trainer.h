@@ -77,6 +77,15 @@ class RafareTrainer : public TrainerBase {
   std::map<std::string, double> validate() override;
   std::map<std::string, torch::nn::Module*> checkpoint_modules() override;
   void begin_stage() override;
+  // Builds, frozen and in eval mode, the modules among `names` ("base",
+  // "fine", "normal_front", "normal_back"; others are ignored) that no enabled
+  // stage trains, so that weights loaded into them (`train --load-from`) are
+  // carried into every checkpoint and export of a run that trains other
+  // stages. "fine" is carried only with a base, the normal nets as a pair.
+  // Returns the names built (none for modules already there).
+  std::vector<std::string> carry_modules(const std::vector<std::string>& names);
+  // A resumed run carries what its checkpoint holds (carry_modules).
+  void prepare_resume(const std::string& checkpoint_path) override;
 
   // The memory of each stage from the current one on, beyond what the process
   // holds now: per stage a forward and backward pass of one and of two of its
@@ -104,6 +113,10 @@ class RafareTrainer : public TrainerBase {
   std::map<std::string, double> step_fine(Stage& st, const std::vector<PairBatch>& parts);
   std::map<std::string, double> step_normals(Stage& st, const std::vector<PairBatch>& parts);
   bool collective() const { return extras_.dist && !probing_; }
+  // The networks, freshly initialised from the config and the seed.
+  void build_base();
+  void build_fine();
+  void build_normal_nets();
   void write_val_meshes(const std::string& stage);
   at::Tensor with_injection(at::Tensor loss);  // extras.inject_nonfinite, where due
   // Distributed runs: the mean over ranks of each gradient of `opt`'s

@@ -124,6 +124,7 @@ std::string TrainerBase::resume(const std::string& path_or_last) {
   if (peek.stage_iteration > st.max_iters)
     throw Error("checkpoint '" + path + "' is at iteration " + std::to_string(peek.stage_iteration) + " of stage '" +
                 st.name + "', which has only " + std::to_string(st.max_iters));
+  prepare_resume(path);
   Checkpoint target;
   target.modules = checkpoint_modules();
   for (auto& o : st.optimizers) {

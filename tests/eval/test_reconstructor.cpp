@@ -10,6 +10,8 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -28,6 +30,7 @@
 #include "rafare/eval/reconstructor.h"
 #include "rafare/geometry/mesh_io.h"
 #include "rafare/render/image_resize.h"
+#include "rafare/render/renderer.h"
 #include "tests/expect_error.h"
 #include "tests/subprocess.h"
 #include "tests/eval/test_bundles.h"
@@ -169,6 +172,54 @@ TEST(ReconstructCli, EvaluateStagesAddsARowPerLevel) {
   for (const char* row : {"\nrafare f_base,", "\nrafare f_base + f_fine,", "\nrafare,", "\nmean shape,"})
     EXPECT_NE(csv.find(row), std::string::npos) << row << "\n" << csv;
   EXPECT_TRUE(fs::is_directory(out_dir + "/pred/" + "rafare_f_base"));
+}
+
+// evaluate --model writes the normal nets' maps beside each mesh
+// (<id>.normal_front.png, .normal_back.png, the dataset's 8-bit code, 0
+// outside the face mask), and they are what normals_rafare.csv measured: the
+// mean angle to the sample's own map, recomputed from the PNGs, agrees within
+// the 8-bit code's rounding (0.05 degree).
+TEST(ReconstructCli, EvaluateWritesTheNormalMapsItMeasured) {
+  Fixture& f = fixture();
+  int status = 0;
+  const std::string out_dir = f.dir.path("eval_normal_maps");
+  const std::string out = run_command(rafare_bin() + " evaluate --dataset " + f.dataset + " --split test --model " +
+                                          f.bundle + " --resolution 32 --no-heatmaps --no-renders --no-report --out " +
+                                          out_dir,
+                                      &status);
+  ASSERT_EQ(status, 0) << out;
+  std::ifstream csv(out_dir + "/normals_rafare.csv");
+  std::string line;
+  std::getline(csv, line);
+  ASSERT_EQ(line, "id,front_deg,back_deg");
+  int rows = 0;
+  while (std::getline(csv, line)) {
+    const std::string id = line.substr(0, line.find(','));
+    const double front_deg = std::stod(line.substr(id.size() + 1));
+    const std::string stem = out_dir + "/pred/rafare/" + id;
+    ASSERT_TRUE(fs::exists(stem + ".normal_back.png")) << stem;
+    const cv::Mat pred = cv::imread(stem + ".normal_front.png", cv::IMREAD_COLOR);
+    const cv::Mat gt = cv::imread(f.dataset + "/samples/" + id + "/normal_front.png", cv::IMREAD_COLOR);
+    ASSERT_EQ(pred.size(), gt.size()) << "the bundle's normal maps are at the data's 128 px";
+    double sum = 0;
+    int n = 0;
+    for (int y = 0; y < pred.rows; ++y)
+      for (int x = 0; x < pred.cols; ++x) {
+        const auto p = rafare::render::decode_normal(pred.at<cv::Vec3b>(y, x));
+        const auto g = rafare::render::decode_normal(gt.at<cv::Vec3b>(y, x));
+        if (pred.at<cv::Vec3b>(y, x) == cv::Vec3b(0, 0, 0) || g.norm() <= 0.5) continue;
+        sum += std::acos(std::clamp(p.normalized().dot(g.normalized()), -1.0, 1.0)) * 180.0 / M_PI;
+        ++n;
+      }
+    ASSERT_GT(n, 100) << id << ": no face pixels in the written map";
+    EXPECT_NEAR(sum / n, front_deg, 0.05) << id;  // measured 0.0002 deg
+    ++rows;
+  }
+  std::ifstream split(f.dataset + "/splits/test.txt");
+  int ids = 0;
+  for (std::string id; split >> id;) ++ids;
+  EXPECT_EQ(rows, ids);
+  EXPECT_GE(rows, 1);
 }
 
 TEST(Reconstructor, BadBundleAndInputAreErrors) {

@@ -254,3 +254,49 @@ TEST(TrainProgram, AnExportThatFailsMidwayLeavesTheEarlierBundleIntact) {
   for (const auto& e : fs::directory_iterator(dir.path("")))
     EXPECT_NE(e.path().filename().string().rfind(".rafare_tmp_", 0), 0u) << "left " << e.path();
 }
+
+// Fine-tuning one stage from a full checkpoint (`--load-from` with the other
+// stages switched off) keeps the loaded modules: they are carried, frozen,
+// into every checkpoint of the run, through a resume, and into its export,
+// whose base.pth is the loaded one byte for byte.
+TEST(TrainProgram, AOneStageRunCarriesTheLoadedModulesOfTheOthersThroughResumeAndExport) {
+  rafare::testing::TempDir dir("rafare_train_program_carry");
+  const char* bin = std::getenv("RAFARE_BIN");
+  const std::string rafare = std::string(bin ? bin : RAFARE_BINARY_DIR "/bin") + "/rafare";
+  auto export_bundle = [&](const std::string& checkpoint, const std::string& out_dir) {
+    int status = 0;
+    const std::string out = run_command(rafare + " export --checkpoint " + checkpoint + " --out " + out_dir, &status);
+    EXPECT_EQ(status, 0) << out;
+    std::map<std::string, std::string> files;
+    for (const auto& e : fs::directory_iterator(out_dir))
+      files[e.path().filename().string()] = rafare::read_file(e.path().string());
+    return files;
+  };
+  const std::string a = dir.path("a");
+  ASSERT_EQ(train("--work-dir " + a + " data.root=" + dataset_root() + kBase).exit_code(), 0);
+  const auto from = export_bundle(a + "/checkpoints/last", dir.path("bundle_a"));
+  ASSERT_TRUE(from.count("base.pth")) << "the base run's export has no base.pth";
+
+  const std::string normals_only =
+      " data.resolution=64 data.num_workers=0 train.base.enabled=false train.fine.enabled=false"
+      " model.normals.resolution=64 train.normals.max_iters=2"
+      " train.checkpoint_period=1 train.keep_checkpoints=0 train.val_period=0";
+  const std::string b = dir.path("b");
+  Result r = train("--work-dir " + b + " --load-from " + a + " data.root=" + dataset_root() + normals_only);
+  ASSERT_EQ(r.exit_code(), 0) << r.out;
+  EXPECT_TRUE(r.has("train: carrying base from " + a + ", frozen")) << r.out;
+  EXPECT_TRUE(r.has("unexpected 0")) << r.out;
+  auto got = export_bundle(b + "/checkpoints/last", dir.path("bundle_b"));
+  ASSERT_TRUE(got.count("base.pth") && got.count("normal_front.pth") && got.count("normal_back.pth"))
+      << "the normals run's export lacks a module";
+  EXPECT_TRUE(got.at("base.pth") == from.at("base.pth")) << "the carried base changed";
+
+  // Resumed from its first checkpoint, the run still carries the base.
+  r = train("--work-dir " + b + " --resume " + b + "/checkpoints/ckpt_0000000001_normals.pt data.root=" +
+            dataset_root() + normals_only);
+  ASSERT_EQ(r.exit_code(), 0) << r.out;
+  EXPECT_TRUE(r.has("resuming from " + b + "/checkpoints/ckpt_0000000001_normals.pt")) << r.out;
+  got = export_bundle(b + "/checkpoints/last", dir.path("bundle_c"));
+  ASSERT_TRUE(got.count("base.pth")) << "the resumed run's export has no base.pth";
+  EXPECT_TRUE(got.at("base.pth") == from.at("base.pth")) << "the carried base changed through the resume";
+}
