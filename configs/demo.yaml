@@ -23,6 +23,12 @@ model:
   normals:
     # L1 alone, no discriminators (see train.normals)
     gan: false
+  carving:
+    # carve with the nets' maps minus the uncarved surface's own, so that
+    # detail f_base + f_fine already has is not added twice (not in the
+    # paper): with these nets MNE 0.0632 -> 0.0627 rad where the paper's
+    # additive carving gave 0.0648 (seed 0 test; experiments/ablation/diagnostics.md)
+    residual: true
 
 train:
   base:

@@ -234,7 +234,11 @@ void declare_model_keys(Schema& s) {
       .add_float("model.carving.erosion_radius", models_carving_released_radius(),
                  "erosion radius of the carving's face mask (cube units; the released 7 px at 512)", Range::at_least(0))
       .add_float("model.carving.blur_radius", models_carving_released_radius(),
-                 "blur radius of the carving's face mask (cube units; the released 7 px at 512)", Range::at_least(0));
+                 "blur radius of the carving's face mask (cube units; the released 7 px at 512)", Range::at_least(0))
+      .add_bool("model.carving.residual", false,
+                "carve with the predicted normal maps minus the uncarved surface's own (rendered) maps, so the "
+                "surface moves toward the predicted normals instead of taking their detail on top of its own "
+                "(not in the paper; false = the paper's d + N * G)");
 }
 
 const Schema& rafare_schema() {

@@ -102,7 +102,8 @@ ModelConfig model_config_from(const Config& c) {
                                                                     : models::CarvingKernel::kSignRamp7)
       .gain(c.get_float("model.carving.gain"))
       .erosion_radius(c.get_float("model.carving.erosion_radius"))
-      .blur_radius(c.get_float("model.carving.blur_radius"));
+      .blur_radius(c.get_float("model.carving.blur_radius"))
+      .residual(c.get_bool("model.carving.residual"));
   return m;
 }
 

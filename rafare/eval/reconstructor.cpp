@@ -17,6 +17,7 @@
 #include "rafare/core/error.h"
 #include "rafare/core/labels.h"
 #include "rafare/core/rafare_schema.h"
+#include "rafare/data/pair_dataset.h"
 #include "rafare/engine/model_bundle.h"
 #include "rafare/eval/grid_evaluator.h"
 #include "rafare/geometry/marching_cubes.h"
@@ -25,6 +26,7 @@
 #include "rafare/models/normal_carving.h"
 #include "rafare/models/sdf_nets.h"
 #include "rafare/nn/pix2pixhd.h"
+#include "rafare/render/renderer.h"
 
 namespace fs = std::filesystem;
 
@@ -382,7 +384,24 @@ Reconstruction Reconstructor::reconstruct(const cv::Mat& image, const cv::Mat& p
 
   // 4. Carving and clean-up.
   t = Clock::now();
-  if (out.used_normals) sdf = carving->forward(sdf, normal_front, normal_back, normal_mask);
+  if (out.used_normals) {
+    at::Tensor front = normal_front, back = normal_back;
+    if (carving->options.residual()) {
+      // The uncarved surface's own maps, rendered as the data's maps are
+      // (render/renderer.h: the same camera, so registered to the nets' maps).
+      geometry::TriangleMesh rebuilt;
+      const geometry::TriangleMesh* surface = &out.base_fine_mesh;
+      if (!out.used_fine) surface = &out.base_mesh;
+      if (surface->num_faces() == 0) surface = &(rebuilt = mesh_of(cleaned_grid(sdf)));
+      if (surface->num_faces() > 0) {  // no surface: nothing of its own to subtract
+        const int size = int(front.size(-1));
+        const render::RenderOutputs seen = render::render(*surface, render::OrthographicCamera(size, size));
+        front = front - decode_normal_map(seen.normal_front).unsqueeze(0).to(front.dtype());
+        back = back - decode_normal_map(seen.normal_back).unsqueeze(0).to(back.dtype());
+      }
+    }
+    sdf = carving->forward(sdf, front, back, normal_mask);
+  }
   geometry::Grid grid = cleaned_grid(sdf);
   out.timing.carving = since(t);
 

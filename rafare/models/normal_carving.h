@@ -109,6 +109,12 @@ struct NormalCarvingOptions {
   // (the released 512 px).
   TORCH_ARG(int64_t, map_resolution) = 512;
   TORCH_ARG(bool, flip_ny) = true;
+  // Residual carving (not in the paper): the caller carves with the
+  // predicted maps minus the uncarved surface's own maps, so that detail the
+  // surface already has is not added twice (div is linear in the normals).
+  // The module does not read it: the surface's maps are the caller's
+  // (eval::Reconstructor renders them from the pre-carving mesh).
+  TORCH_ARG(bool, residual) = false;
 };
 
 class NormalCarvingImpl : public torch::nn::Module {

@@ -84,7 +84,7 @@ TEST(Configs, EmbeddedAblationsHoldTheSameDifferenceFromQuick) {
 }
 
 // The demo's config is quick.yaml with a wider f_base trained longer, nothing else.
-TEST(Configs, DemoIsQuickWithADeeperWiderLongerTruncatedBase) {
+TEST(Configs, DemoIsQuickWithADeeperWiderLongerTruncatedBaseAndTheResidualCarving) {
   EXPECT_EQ(differing_keys(load("demo.yaml"), load("quick.yaml")),
             (std::set<std::string>{"data.cache_mb", "model.base.hg_depth", "model.base.input_downsample",
                                    "model.base.down", "model.base.stem_channels", "model.base.mid_channels",
@@ -92,7 +92,7 @@ TEST(Configs, DemoIsQuickWithADeeperWiderLongerTruncatedBase) {
                                    "train.base.truncation", "train.base.face_columns", "train.base.uniform_fraction",
                                    "train.base.uniform_clamp", "train.base.lr_steps", "model.normals.gan",
                                    "train.fine.max_iters", "train.fine.loss", "train.normals.max_iters",
-                                   "train.normals.epochs", "train.normals.niter_decay"}));
+                                   "train.normals.epochs", "train.normals.niter_decay", "model.carving.residual"}));
   EXPECT_EQ(resolve_work_dir(load("demo.yaml")), "experiments/demo");
 }
 

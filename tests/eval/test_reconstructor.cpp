@@ -158,6 +158,43 @@ TEST(Reconstructor, StageMeshesAreTheLevelsSwitchedOff) {
   EXPECT_TRUE(base.base_mesh.vertices.empty() && base_fine.base_fine_mesh.vertices.empty());
 }
 
+// model.carving.residual: carving with the uncarved surface's own normal
+// maps (rendered as the data's are) subtracts them to nothing, so the surface
+// stays exactly where it is; the paper's additive carving moves it.
+TEST(Reconstructor, ResidualCarvingWithTheSurfacesOwnNormalsLeavesItInPlace) {
+  Fixture& f = fixture();
+  const std::string residual = f.dir.path("bundle_residual");
+  fs::remove_all(residual);
+  fs::copy(f.bundle, residual);
+  std::string yaml = rafare::read_file(residual + "/model.yaml");
+  const auto at = yaml.find("residual: false");
+  ASSERT_NE(at, std::string::npos) << "the exported model.yaml names model.carving.residual";
+  yaml.replace(at, 15, "residual: true");
+  rafare::write_file_atomically(residual + "/model.yaml", yaml);
+  re::Reconstructor additive(f.bundle), subtractive(residual);
+  const cv::Mat image = cv::imread(f.image, cv::IMREAD_COLOR), parsing = cv::imread(f.parsing, cv::IMREAD_UNCHANGED);
+  re::ReconstructOptions o;
+  o.resolution = 48;
+  o.coarse_to_fine = false;  // the same nodes with and without carving
+  o.use_normals = false;
+  const re::Reconstruction uncarved = additive.reconstruct(image, parsing, o);
+  // Untrained networks: see StageMeshesAreTheLevelsSwitchedOff.
+  if (uncarved.mesh.num_faces() == 0) GTEST_SKIP() << "no f_base + f_fine surface to carve";
+  const rafare::render::RenderOutputs seen =
+      rafare::render::render(uncarved.mesh, rafare::render::OrthographicCamera(128, 128));
+  o.use_normals = true;
+  o.normal_front = rafare::decode_normal_map(seen.normal_front).unsqueeze(0);
+  o.normal_back = rafare::decode_normal_map(seen.normal_back).unsqueeze(0);
+  const re::Reconstruction kept = subtractive.reconstruct(image, parsing, o);
+  ASSERT_TRUE(kept.used_normals);
+  EXPECT_EQ(kept.mesh.vertices, uncarved.mesh.vertices);
+  EXPECT_EQ(kept.mesh.faces, uncarved.mesh.faces);
+  const re::Reconstruction moved = additive.reconstruct(image, parsing, o);
+  EXPECT_EQ(moved.mesh.faces.size() == uncarved.mesh.faces.size() && moved.mesh.vertices == uncarved.mesh.vertices,
+            false)
+      << "the additive carving left the surface unchanged: the test proves nothing";
+}
+
 // evaluate --stages: rows for f_base and f_base + f_fine beside the full model.
 TEST(ReconstructCli, EvaluateStagesAddsARowPerLevel) {
   Fixture& f = fixture();
