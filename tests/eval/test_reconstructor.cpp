@@ -74,6 +74,19 @@ Fixture& fixture() {
 
 std::string rafare_bin() { return std::string(RAFARE_BINARY_DIR) + "/bin/rafare"; }
 
+// `rafare evaluate` of the fixture's test split with its bundle at 32^3 into
+// out_dir, `flags` added; fails with the program's output when it exits non-zero.
+::testing::AssertionResult evaluate_fixture_bundle(const std::string& out_dir, const std::string& flags) {
+  Fixture& f = fixture();
+  int status = 0;
+  const std::string out = run_command(rafare_bin() + " evaluate --dataset " + f.dataset + " --split test --model " +
+                                          f.bundle + " --resolution 32 --no-heatmaps --no-renders " + flags +
+                                          " --out " + out_dir,
+                                      &status);
+  if (status == 0) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << "evaluate exited with status " << status << ":\n" << out;
+}
+
 TEST(Reconstructor, NetworkInputIsTheLoaders) {
   Fixture& f = fixture();
   rafare::PairDataset ds(rafare::PairDatasetOptions(f.dataset, "train").resolution(128).points_per_item(10));
@@ -198,13 +211,8 @@ TEST(Reconstructor, ResidualCarvingWithTheSurfacesOwnNormalsLeavesItInPlace) {
 // evaluate --stages: rows for f_base and f_base + f_fine beside the full model.
 TEST(ReconstructCli, EvaluateStagesAddsARowPerLevel) {
   Fixture& f = fixture();
-  int status = 0;
   const std::string out_dir = f.dir.path("eval_stages");
-  const std::string out = run_command(rafare_bin() + " evaluate --dataset " + f.dataset + " --split test --model " +
-                                          f.bundle + " --stages --resolution 32 --no-heatmaps --no-renders --out " +
-                                          out_dir,
-                                      &status);
-  ASSERT_EQ(status, 0) << out;
+  ASSERT_TRUE(evaluate_fixture_bundle(out_dir, "--stages"));
   const std::string csv = rafare::read_file(out_dir + "/summary.csv");
   for (const char* row : {"\nrafare f_base,", "\nrafare f_base + f_fine,", "\nrafare,", "\nmean shape,"})
     EXPECT_NE(csv.find(row), std::string::npos) << row << "\n" << csv;
@@ -218,13 +226,8 @@ TEST(ReconstructCli, EvaluateStagesAddsARowPerLevel) {
 // the 8-bit code's rounding (0.05 degree).
 TEST(ReconstructCli, EvaluateWritesTheNormalMapsItMeasured) {
   Fixture& f = fixture();
-  int status = 0;
   const std::string out_dir = f.dir.path("eval_normal_maps");
-  const std::string out = run_command(rafare_bin() + " evaluate --dataset " + f.dataset + " --split test --model " +
-                                          f.bundle + " --resolution 32 --no-heatmaps --no-renders --no-report --out " +
-                                          out_dir,
-                                      &status);
-  ASSERT_EQ(status, 0) << out;
+  ASSERT_TRUE(evaluate_fixture_bundle(out_dir, "--no-report"));
   std::ifstream csv(out_dir + "/normals_rafare.csv");
   std::string line;
   std::getline(csv, line);
