@@ -10,7 +10,7 @@
 # A finished row is kept (its DONE file); an interrupted one resumes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-./tools/setup.sh
+./tools/setup.sh --programs
 
 bin=build/bin/rafare
 out=experiments/ablation

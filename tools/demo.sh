@@ -12,7 +12,7 @@
 #   RAFARE_DEMO_TRAIN=0 tools/demo.sh   # data only
 set -euo pipefail
 cd "$(dirname "$0")/.."
-./tools/setup.sh
+./tools/setup.sh --programs
 
 bin=build/bin/rafare
 out=datasets/embedded

@@ -2,7 +2,10 @@
 # Installs the Debian packages rafare needs (when missing), then configures and
 # builds in build/. Safe to run again: it only installs what is missing and the
 # build is incremental (ccache makes a clean rebuild cheap).
-#   tools/setup.sh [--no-build] [--bench]
+#   tools/setup.sh [--no-build | --programs] [--bench]
+# --programs builds only the two programs, build/bin/rafare and build/bin/train
+# (what demo.sh, ablation.sh and synthesize.sh run), not the tests and
+# benchmarks: on a fresh clone the first demo starts sooner.
 # --bench also installs the references tools/bench.sh measures against
 # (Open3D; scikit-image, numpy, torch and torchvision for Python are always
 # installed: tests and tools use them, torchvision for the VGG19 reference;
@@ -20,11 +23,13 @@ packages=(
 )
 
 no_build=0
+targets=()
 for arg in "$@"; do
   case "$arg" in
     --no-build) no_build=1 ;;
+    --programs) targets=(--target rafare train) ;;
     --bench) packages+=(python3-open3d) ;;
-    *) echo "setup: unknown option '$arg' (valid: --no-build, --bench)" >&2; exit 2 ;;
+    *) echo "setup: unknown option '$arg' (valid: --no-build, --programs, --bench)" >&2; exit 2 ;;
   esac
 done
 
@@ -70,4 +75,4 @@ fi
 # machines have 2 cores.
 jobs="${RAFARE_JOBS:-2}"
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null
-cmake --build build -j"$jobs"
+cmake --build build -j"$jobs" "${targets[@]}"

@@ -10,7 +10,7 @@
 # `train --config configs/quick.yaml data.root=experiments/synth/pairs`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-./tools/setup.sh
+./tools/setup.sh --programs
 bin=build/bin/rafare
 out=experiments/synth
 hosts=${HOSTS:-64}
