@@ -190,6 +190,16 @@ void declare_model_keys(Schema& s) {
                "f_base (and the occupancy net) see the input area-averaged by this factor: 1 = data.resolution "
                "(the paper); 2 halves the image for the large-scale network",
                Range::between(1, 8))
+      .add_string("model.base.blend", "features",
+                  "what f_base's (and the occupancy net's) bilinear read blends: features (the released code: the "
+                  "head decodes the blend of the four nearest cells' features) or predictions (the head decodes "
+                  "each cell's features and the four predictions are blended: no ripple inside a cell, the head runs "
+                  "4x; needs model.interpolation: bilinear)",
+                  {"features", "predictions"})
+      .add_int("model.base.feature_blur", 0,
+               "passes of a 3x3 binomial blur over f_base's (and the occupancy net's) feature maps before they are "
+               "read: 0 = none (the paper); 1 removes the pattern that alternates from cell to cell",
+               Range::between(0, 4))
       .add_string("model.base.down", "ave_pool",
                   "the stem's second halving: ave_pool (released; output stride 4) or none (stride 2)",
                   {"ave_pool", "none"})

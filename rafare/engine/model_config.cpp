@@ -59,11 +59,24 @@ ModelConfig model_config_from(const Config& c) {
   const nn::PixelQueryOptions query = nn::PixelQueryOptions().interpolation(
       c.get_string("model.interpolation") == "bicubic" ? nn::FeatureInterpolation::kBicubic
                                                         : nn::FeatureInterpolation::kBilinear);
-  m.base.backbone(hg).head(sdf_head(bf, c.get_int_list("model.base.mlp"))).query(query).input_downsample(base_downsample);
+  nn::PixelQueryOptions base_query = query;
+  if (c.get_string("model.base.blend") == "predictions") {
+    if (query.interpolation() != nn::FeatureInterpolation::kBilinear)
+      throw Error("model.base.blend = predictions needs model.interpolation = bilinear, got " +
+                  c.get_string("model.interpolation"));
+    base_query.blend(nn::QueryBlend::kPredictions);
+  }
+  const int64_t blur = c.get_int("model.base.feature_blur");
+  m.base.backbone(hg)
+      .head(sdf_head(bf, c.get_int_list("model.base.mlp")))
+      .query(base_query)
+      .input_downsample(base_downsample)
+      .feature_blur(blur);
   m.occupancy.backbone(hg)
       .head(nn::SdfMlpOptions::pifu_occupancy(head_channels(bf, c.get_int_list("model.base.mlp"))))
-      .query(query)
-      .input_downsample(base_downsample);
+      .query(base_query)
+      .input_downsample(base_downsample)
+      .feature_blur(blur);
 
   const int64_t ff = c.get_int("model.fine.features"), fgroups = c.get_int("model.fine.norm_groups");
   check_groups(ff, fgroups, "model.fine.norm_groups", "model.fine.features");

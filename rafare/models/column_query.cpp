@@ -1,6 +1,8 @@
 #include "rafare/models/column_query.h"
 
+#include <ATen/ops/arange.h>
 #include <ATen/ops/empty.h>
+#include <ATen/ops/ones.h>
 #include <ATen/ops/from_blob.h>
 #include <ATen/ops/zeros.h>
 
@@ -24,10 +26,24 @@ ColumnQuery::ColumnQuery(PixelAlignedNetImpl& net, const at::Tensor& column_uv) 
     throw Error("ColumnQuery: the head must have 1 output channel, has " + std::to_string(net.mlp()->out_channels()));
   uv_ = column_uv.to(at::kCPU).to(at::kFloat).contiguous();
   const int64_t p = uv_.size(0);
-  computed_.assign(size_t(p), 0);
+  blend_predictions_ = net.query_options().blend() == nn::QueryBlend::kPredictions;
+  if (blend_predictions_ && net.query_options().interpolation() != nn::FeatureInterpolation::kBilinear)
+    throw Error("ColumnQuery: blending the predictions of the four nearest cells needs bilinear interpolation");
+  int64_t keys = p;
+  if (blend_predictions_) {
+    const nn::CellCorners corners = nn::cell_corners(uv_, f.size(2), f.size(3));
+    keys_ = corners.index.contiguous();
+    weights_ = corners.weight.to(f.device(), f.scalar_type());
+    keys = f.size(2) * f.size(3);
+  } else {
+    keys_ = at::arange(p, at::TensorOptions().dtype(at::kLong)).view({p, 1});
+    weights_ = at::ones({p, 1}, f.options());
+  }
+  computed_.assign(size_t(keys), 0);
   // The widths of the head's input-reading layers, from a projection of no rows.
   const at::Tensor none = at::zeros({0, net.mlp()->in_channels() - 1}, f.options());
-  for (const at::Tensor& t : net.mlp()->project_shared(none)) projected_.push_back(at::empty({p, t.size(1)}, f.options()));
+  for (const at::Tensor& t : net.mlp()->project_shared(none))
+    projected_.push_back(at::empty({keys, t.size(1)}, f.options()));
   at::Tensor inside = at::empty({p}, at::TensorOptions().dtype(at::kFloat));
   const float* puv = uv_.data_ptr<float>();
   float* pin = inside.data_ptr<float>();
@@ -45,34 +61,42 @@ at::Tensor ColumnQuery::query(const at::Tensor& column, const at::Tensor& depth)
                 (column.defined() ? nn::shape_of(column) : std::string("undefined")) + " and " +
                 (depth.defined() ? nn::shape_of(depth) : std::string("undefined")));
   const at::Tensor col = column.to(at::kCPU).contiguous();
-  const int64_t m = col.size(0), p = uv_.size(0);
+  const int64_t m = col.size(0), p = uv_.size(0), k = keys_.size(1);
   const int64_t* pc = col.data_ptr<int64_t>();
+  for (int64_t t = 0; t < m; ++t)
+    if (pc[t] < 0 || pc[t] >= p)
+      throw Error("ColumnQuery::query: column " + std::to_string(pc[t]) + " out of range [0, " + std::to_string(p) +
+                  ")");
+  const at::Tensor key = keys_.index_select(0, col).view({-1});  // [M * K], point-major
+  const int64_t* pk = key.data_ptr<int64_t>();
   std::vector<int64_t> fresh;
-  for (int64_t t = 0; t < m; ++t) {
-    const int64_t c = pc[t];
-    if (c < 0 || c >= p)
-      throw Error("ColumnQuery::query: column " + std::to_string(c) + " out of range [0, " + std::to_string(p) + ")");
-    if (!computed_[size_t(c)]) {
-      computed_[size_t(c)] = 1;
-      fresh.push_back(c);
+  for (int64_t t = 0; t < m * k; ++t)
+    if (!computed_[size_t(pk[t])]) {
+      computed_[size_t(pk[t])] = 1;
+      fresh.push_back(pk[t]);
     }
-  }
   const at::Tensor& f = net_.features().back();
   if (!fresh.empty()) {
     const at::Tensor rows = at::from_blob(fresh.data(), {int64_t(fresh.size())}, at::TensorOptions().dtype(at::kLong))
                                 .clone();
-    const at::Tensor uv = uv_.index_select(0, rows).to(f.device(), f.scalar_type()).view({1, 1, -1, 2});
-    // As nn::pixel_aligned_rows.
-    const at::Tensor shared =
-        nn::sample_features(f, uv, net_.query_options().interpolation()).view({f.size(1), -1}).t().contiguous();
+    at::Tensor shared;  // [fresh, C], as nn::pixel_aligned_rows / nn::query_head
+    if (blend_predictions_) {
+      shared = f.reshape({f.size(1), -1}).index_select(1, rows.to(f.device())).t().contiguous();
+    } else {
+      const at::Tensor uv = uv_.index_select(0, rows).to(f.device(), f.scalar_type()).view({1, 1, -1, 2});
+      shared = nn::sample_features(f, uv, net_.query_options().interpolation()).view({f.size(1), -1}).t().contiguous();
+    }
     const std::vector<at::Tensor> parts = net_.mlp()->project_shared(shared);
     const at::Tensor dst = rows.to(f.device());
     for (size_t l = 0; l < parts.size(); ++l) projected_[l].index_copy_(0, dst, parts[l]);
     computed_count_ += int64_t(fresh.size());
   }
   const at::Tensor idx = col.to(f.device());
-  const at::Tensor z = depth.to(f.device(), f.scalar_type()) * net_.query_options().depth_scale();
-  const at::Tensor pred = net_.mlp()->forward_projected(projected_, idx, z).view({-1});
+  at::Tensor z = depth.to(f.device(), f.scalar_type()) * net_.query_options().depth_scale();
+  if (k > 1) z = z.view({m, 1}).expand({m, k}).reshape({m * k});
+  const at::Tensor pred = (net_.mlp()->forward_projected(projected_, key.to(f.device()), z).view({m, k}) *
+                           weights_.index_select(0, idx))
+                              .sum(1);
   return (pred * inside_.index_select(0, idx).to(pred.scalar_type())).to(at::kCPU);
 }
 

@@ -10,7 +10,10 @@
 // project_shared / forward_projected). With the released 257-1024-512-256-
 // 128-1 head that takes a point from 1.05M to 0.69M multiply-adds. Values
 // equal net.query()'s (eval mode: the last feature map) up to float
-// summation order.
+// summation order. With QueryBlend::kPredictions the per-column part is
+// kept per feature cell instead (each column reads four cells, and the
+// columns of a grid share them), and a point's prediction is the bilinear
+// blend of its column's four cells' predictions.
 #include <cstdint>
 #include <vector>
 
@@ -34,13 +37,20 @@ class ColumnQuery {
   // feature map's prediction. Throws rafare::Error on an index out of range.
   at::Tensor query(const at::Tensor& column, const at::Tensor& depth);
 
+  // Columns (kFeatures) or feature cells (kPredictions) whose per-column
+  // part has been computed.
   int64_t columns_computed() const { return computed_count_; }
 
  private:
+  // A key is what the per-column part is kept for: a column (kFeatures) or a
+  // feature cell (kPredictions).
   PixelAlignedNetImpl& net_;
+  bool blend_predictions_ = false;
   at::Tensor uv_;                        // [P, 2] CPU
-  std::vector<uint8_t> computed_;        // per column
-  std::vector<at::Tensor> projected_;    // per input-reading head layer, [P, width] on the net's device
+  at::Tensor keys_;                      // [P, K] int64 CPU: the keys each column reads (K = 1 or 4)
+  at::Tensor weights_;                   // [P, K] on the net's device: their weights
+  std::vector<uint8_t> computed_;        // per key
+  std::vector<at::Tensor> projected_;    // per input-reading head layer, [keys, width] on the net's device
   at::Tensor inside_;                    // [P] float on the net's device: 1 inside [-1, 1]^2
   int64_t computed_count_ = 0;
 };

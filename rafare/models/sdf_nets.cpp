@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "rafare/core/error.h"
+#include "rafare/nn/feature_blur.h"
 #include "rafare/nn/tensor_shape.h"
 
 namespace rafare::models {
@@ -39,7 +40,7 @@ std::vector<at::Tensor> PixelAlignedNetImpl::query(const at::Tensor& points, con
   std::vector<at::Tensor> out;
   const size_t first = is_training() ? 0 : features_.size() - 1;
   for (size_t i = first; i < features_.size(); ++i)
-    out.push_back(nn::query_head(*head_, features_[i], uvz, query_options_.depth_scale(), query_options_.interpolation()));
+    out.push_back(nn::query_head(*head_, features_[i], uvz, query_options_));
   return out;
 }
 
@@ -66,10 +67,16 @@ at::Tensor downsampled(const at::Tensor& images, int64_t k, const std::string& w
   return at::avg_pool2d(images, {k, k}, {k, k});
 }
 
+std::vector<at::Tensor> blurred(std::vector<at::Tensor> maps, int64_t passes) {
+  for (at::Tensor& m : maps) m = nn::binomial_blur(m, passes);
+  return maps;
+}
+
 }  // namespace
 
 std::vector<at::Tensor> BaseSdfNetImpl::encode(const at::Tensor& images) {
-  return backbone->forward(downsampled(images, options.input_downsample(), "BaseSdfNet"));
+  return blurred(backbone->forward(downsampled(images, options.input_downsample(), "BaseSdfNet")),
+                 options.feature_blur());
 }
 
 FineSdfNetImpl::FineSdfNetImpl(const FineSdfNetOptions& o) : PixelAlignedNetImpl(o.head(), o.query()), options(o) {
@@ -88,7 +95,8 @@ OccupancyNetImpl::OccupancyNetImpl(const OccupancyNetOptions& o)
 }
 
 std::vector<at::Tensor> OccupancyNetImpl::encode(const at::Tensor& images) {
-  return backbone->forward(downsampled(images, options.input_downsample(), "OccupancyNet"));
+  return blurred(backbone->forward(downsampled(images, options.input_downsample(), "OccupancyNet")),
+                 options.feature_blur());
 }
 
 }  // namespace rafare::models

@@ -61,6 +61,9 @@ class PixelAlignedNetImpl : public torch::nn::Module {
 struct BaseSdfNetOptions {
   TORCH_ARG(nn::HGFilterOptions, backbone) = nn::HGFilterOptions();
   TORCH_ARG(int64_t, input_downsample) = 1;
+  // Passes of nn::binomial_blur over every feature map before it is kept
+  // (0: none, the paper).
+  TORCH_ARG(int64_t, feature_blur) = 0;
   // filter_channels[0] must be backbone.hourglass_dim + 1 (the depth channel).
   TORCH_ARG(nn::SdfMlpOptions, head) = nn::SdfMlpOptions();
   TORCH_ARG(nn::PixelQueryOptions, query) = nn::PixelQueryOptions();
@@ -104,6 +107,7 @@ TORCH_MODULE(FineSdfNet);
 struct OccupancyNetOptions {
   TORCH_ARG(nn::HGFilterOptions, backbone) = nn::HGFilterOptions();
   TORCH_ARG(int64_t, input_downsample) = 1;  // as BaseSdfNetOptions'
+  TORCH_ARG(int64_t, feature_blur) = 0;      // as BaseSdfNetOptions'
   TORCH_ARG(nn::SdfMlpOptions, head) = nn::SdfMlpOptions::pifu_occupancy();
   TORCH_ARG(nn::PixelQueryOptions, query) = nn::PixelQueryOptions();
 };

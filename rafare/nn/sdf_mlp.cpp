@@ -4,6 +4,8 @@
 #include <ATen/ops/index_select.h>
 #include <ATen/ops/baddbmm.h>
 #include <ATen/ops/cat.h>
+#include <ATen/ops/floor.h>
+#include <ATen/ops/stack.h>
 #include <ATen/ops/grid_sampler.h>
 #include <ATen/ops/leaky_relu.h>
 #include <ATen/ops/sigmoid.h>
@@ -158,15 +160,23 @@ at::Tensor sample_features(const at::Tensor& features, const at::Tensor& uv, Fea
   return at::grid_sampler(features, uv, mode == FeatureInterpolation::kBicubic ? 2 : 0, 0, true);
 }
 
-at::Tensor pixel_aligned_rows(const at::Tensor& features, const at::Tensor& uvz, double depth_scale,
-                              FeatureInterpolation mode) {
+namespace {
+
+void check_query_inputs(const at::Tensor& features, const at::Tensor& uvz, const std::string& what) {
   if (!features.defined() || features.dim() != 4)
     throw Error("features: expected [B, C, H, W], got " +
                 (features.defined() ? shape_of(features) : std::string("undefined")));
   if (!uvz.defined() || uvz.dim() != 3 || uvz.size(0) != features.size(0) || uvz.size(2) != 3)
     throw Error("uvz: expected [" + std::to_string(features.size(0)) + ", N, 3] projected points, got " +
                 (uvz.defined() ? shape_of(uvz) : std::string("undefined")));
-  check_same_device(features, uvz, "pixel_aligned_rows");
+  check_same_device(features, uvz, what);
+}
+
+}  // namespace
+
+at::Tensor pixel_aligned_rows(const at::Tensor& features, const at::Tensor& uvz, double depth_scale,
+                              FeatureInterpolation mode) {
+  check_query_inputs(features, uvz, "pixel_aligned_rows");
   const int64_t b = features.size(0), c = features.size(1), n = uvz.size(1);
   const at::Tensor uv = uvz.narrow(2, 0, 2).unsqueeze(1).to(features.scalar_type());  // [B, 1, N, 2]
   // Bilinear with zeros: F.grid_sample's defaults in the released index().
@@ -185,6 +195,51 @@ at::Tensor query_head(SdfMlpImpl& head, const at::Tensor& features, const at::Te
     throw Error("query_head: features have " + std::to_string(rows.size(1) - 1) + " channels + depth = " +
                 std::to_string(rows.size(1)) + ", the head expects " + std::to_string(head.in_channels()));
   at::Tensor pred = head.forward(rows).view({uvz.size(0), uvz.size(1)});
+  return pred * inside_image(uvz).to(pred.scalar_type());
+}
+
+CellCorners cell_corners(const at::Tensor& uv, int64_t height, int64_t width) {
+  if (!uv.defined() || uv.dim() < 1 || uv.size(-1) != 2)
+    throw Error("cell_corners: uv must be [..., 2], got " + (uv.defined() ? shape_of(uv) : std::string("undefined")));
+  if (height < 1 || width < 1)
+    throw Error("cell_corners: the map must be at least 1 x 1, got " + std::to_string(height) + " x " +
+                std::to_string(width));
+  // align_corners=True: pixel = (u + 1) / 2 * (W - 1).
+  const at::Tensor px = ((uv.select(-1, 0).clamp(-1, 1) + 1) * (0.5 * double(width - 1)));
+  const at::Tensor py = ((uv.select(-1, 1).clamp(-1, 1) + 1) * (0.5 * double(height - 1)));
+  const at::Tensor c0 = at::floor(px).clamp(0, double(width - 1)), r0 = at::floor(py).clamp(0, double(height - 1));
+  const at::Tensor fx = px - c0, fy = py - r0;
+  const at::Tensor c0i = c0.to(at::kLong), r0i = r0.to(at::kLong);
+  const at::Tensor c1i = (c0i + 1).clamp_max(width - 1), r1i = (r0i + 1).clamp_max(height - 1);
+  CellCorners out;
+  out.index = at::stack({r0i * width + c0i, r0i * width + c1i, r1i * width + c0i, r1i * width + c1i}, -1);
+  out.weight = at::stack({(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy}, -1);
+  return out;
+}
+
+at::Tensor query_head(SdfMlpImpl& head, const at::Tensor& features, const at::Tensor& uvz,
+                      const PixelQueryOptions& options) {
+  if (options.blend() == QueryBlend::kFeatures)
+    return query_head(head, features, uvz, options.depth_scale(), options.interpolation());
+  if (options.interpolation() != FeatureInterpolation::kBilinear)
+    throw Error("query_head: blending the predictions of the four nearest cells needs bilinear interpolation "
+                "(model.base.blend: predictions with model.interpolation: bilinear)");
+  if (head.out_channels() != 1)
+    throw Error("query_head: the head must have 1 output channel, has " + std::to_string(head.out_channels()));
+  check_query_inputs(features, uvz, "query_head");
+  const int64_t b = features.size(0), c = features.size(1), h = features.size(2), w = features.size(3), n = uvz.size(1);
+  if (c + 1 != head.in_channels())
+    throw Error("query_head: features have " + std::to_string(c) + " channels + depth = " + std::to_string(c + 1) +
+                ", the head expects " + std::to_string(head.in_channels()));
+  const CellCorners corners = cell_corners(uvz.narrow(2, 0, 2).to(features.scalar_type()), h, w);  // [B, N, 4]
+  const at::Tensor index = corners.index.view({b, 1, n * 4}).expand({b, c, n * 4});
+  const at::Tensor sampled = features.reshape({b, c, h * w}).gather(2, index).transpose(1, 2);  // [B, 4N, C]
+  const at::Tensor z = (uvz.narrow(2, 2, 1).to(features.scalar_type()) * options.depth_scale())
+                           .unsqueeze(2)
+                           .expand({b, n, 4, 1})
+                           .reshape({b, n * 4, 1});
+  const at::Tensor rows = at::cat({sampled, z}, 2).reshape({b * n * 4, c + 1});
+  const at::Tensor pred = (head.forward(rows).view({b, n, 4}) * corners.weight).sum(2);
   return pred * inside_image(uvz).to(pred.scalar_type());
 }
 

@@ -82,12 +82,24 @@ TORCH_MODULE(SdfMlp);
 // bicubic (Keys a = -0.75, grid_sample's, C1 across cells).
 enum class FeatureInterpolation { kBilinear, kBicubic };
 
+// What a point's bilinear read blends. kFeatures: the features of the four
+// nearest feature cells, then the head decodes the blend (the released
+// index()); since the head is nonlinear, the surface varies inside every cell
+// in a way that repeats from cell to cell. kPredictions: the head decodes each
+// of the four cells' features with the point's depth, and its four
+// predictions are blended with the same weights (as a local ensemble): the
+// prediction is then bilinear in (u, v) inside each cell, continuous across
+// cells, and equal to kFeatures' at the cell centres; the head runs 4x.
+enum class QueryBlend { kFeatures, kPredictions };
+
 // The depth channel of the query (the released DepthNormalizer):
 // z * (input_size / 2) / z_size, integer halving as there; 512, 200 -> 1.28 z.
 struct PixelQueryOptions {
   TORCH_ARG(int64_t, input_size) = 512;
   TORCH_ARG(double, z_size) = 200.0;
   TORCH_ARG(FeatureInterpolation, interpolation) = FeatureInterpolation::kBilinear;
+  // kPredictions needs kBilinear (query_head throws otherwise).
+  TORCH_ARG(QueryBlend, blend) = QueryBlend::kFeatures;
 
  public:  // (TORCH_ARG leaves the access private.)
   double depth_scale() const { return static_cast<double>(input_size_ / 2) / z_size_; }
@@ -116,5 +128,23 @@ at::Tensor sample_features(const at::Tensor& features, const at::Tensor& uv, Fea
 // inside_image mask (outside points predict exactly 0). head's out_channels must be 1.
 at::Tensor query_head(SdfMlpImpl& head, const at::Tensor& features, const at::Tensor& uvz, double depth_scale,
                       FeatureInterpolation mode = FeatureInterpolation::kBilinear);
+
+// The four feature cells around each (u, v) of uv [..., 2] on an H x W map
+// (align_corners=True, as sample_features: u = -1 is column 0's centre), in
+// the order (c0, r0), (c0+1, r0), (c0, r0+1), (c0+1, r0+1): index int64
+// [..., 4] = row * W + column, weight [..., 4] (uv's dtype) the bilinear
+// weights, summing to 1. (u, v) outside [-1, 1] is clamped to the border.
+struct CellCorners {
+  at::Tensor index;
+  at::Tensor weight;
+};
+CellCorners cell_corners(const at::Tensor& uv, int64_t height, int64_t width);
+
+// The query as `options` say: with QueryBlend::kFeatures the query_head
+// above; with kPredictions sum_k weight_k head([feature of cell k, depth])
+// over cell_corners. [B, N], outside points exactly 0. Throws rafare::Error
+// for kPredictions with bicubic interpolation.
+at::Tensor query_head(SdfMlpImpl& head, const at::Tensor& features, const at::Tensor& uvz,
+                      const PixelQueryOptions& options);
 
 }  // namespace rafare::nn

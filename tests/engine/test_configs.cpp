@@ -10,6 +10,7 @@
 #include "rafare/core/rafare_schema.h"
 #include "rafare/engine/model_config.h"
 #include "rafare/engine/train_config.h"
+#include "tests/expect_error.h"
 
 namespace fs = std::filesystem;
 using namespace rafare;
@@ -103,4 +104,25 @@ TEST(Configs, EachConfigHasItsOwnRunFolder) {
     EXPECT_TRUE(dirs.insert(resolve_work_dir(load(f))).second) << f;
   EXPECT_EQ(resolve_work_dir(load("ablations/base.yaml")), "experiments/ablations/base");
   EXPECT_EQ(resolve_work_dir(load("quick.yaml")), "experiments/quick");
+}
+
+// model.base.blend and model.base.feature_blur reach f_base and the
+// occupancy net (not f_fine); the blend refuses bicubic interpolation,
+// naming both keys.
+TEST(Configs, BaseBlendAndBlurReachTheBaseAndOccupancyNets) {
+  const std::string demo = std::string(RAFARE_SOURCE_DIR) + "/configs/demo.yaml";
+  const ModelConfig features = model_config_from(load_config(demo, {}, rafare_schema()));
+  EXPECT_EQ(features.base.query().blend(), nn::QueryBlend::kFeatures);
+  const ModelConfig m = model_config_from(load_config(demo, {"model.base.blend=predictions"}, rafare_schema()));
+  EXPECT_EQ(m.base.query().blend(), nn::QueryBlend::kPredictions);
+  EXPECT_EQ(m.occupancy.query().blend(), nn::QueryBlend::kPredictions);
+  EXPECT_EQ(m.fine.query().blend(), nn::QueryBlend::kFeatures);
+  EXPECT_EQ(features.base.feature_blur(), 0);
+  const ModelConfig blur = model_config_from(load_config(demo, {"model.base.feature_blur=1"}, rafare_schema()));
+  EXPECT_EQ(blur.base.feature_blur(), 1);
+  EXPECT_EQ(blur.occupancy.feature_blur(), 1);
+  const Config bicubic =
+      load_config(demo, {"model.base.blend=predictions", "model.interpolation=bicubic"}, rafare_schema());
+  rafare::testing::expect_mentions(rafare::testing::error_of([&] { model_config_from(bicubic); }),
+                           {"model.base.blend", "model.interpolation", "bilinear", "bicubic"});
 }

@@ -12,6 +12,7 @@
 #include <c10/core/InferenceMode.h>
 #include <torch/types.h>
 
+#include <algorithm>
 #include <set>
 
 #include "rafare/models/column_query.h"
@@ -71,7 +72,11 @@ void expect_parity(rm::PixelAlignedNetImpl& net, int64_t in_channels) {
     const at::Tensor outside = column >= p - 2;
     if (outside.any().item<bool>()) EXPECT_EQ(got.masked_select(outside).abs().max().item<float>(), 0.f);
   }
-  EXPECT_LE(cq.columns_computed(), p);
+  // Computed once per column, or once per feature cell a column reads.
+  if (net.query_options().blend() == rn::QueryBlend::kPredictions)
+    EXPECT_LE(cq.columns_computed(), std::min(4 * p, net.features().back().size(2) * net.features().back().size(3)));
+  else
+    EXPECT_LE(cq.columns_computed(), p);
 }
 
 }  // namespace
@@ -109,6 +114,15 @@ TEST(ColumnQuery, MatchesQueryWithBicubicFeatures) {
                          .head(rn::SdfMlpOptions().filter_channels({33, 64, 32, 16, 8, 1}))
                          .query(rn::PixelQueryOptions().interpolation(rn::FeatureInterpolation::kBicubic)));
   rn::init_weights(*net, 6);
+  expect_parity(*net, 4);
+}
+
+TEST(ColumnQuery, MatchesQueryWithPredictionBlend) {
+  rm::BaseSdfNet net(rm::BaseSdfNetOptions()
+                         .backbone(small_hg())
+                         .head(rn::SdfMlpOptions().filter_channels({33, 64, 32, 16, 8, 1}))
+                         .query(rn::PixelQueryOptions().blend(rn::QueryBlend::kPredictions)));
+  rn::init_weights(*net, 7);
   expect_parity(*net, 4);
 }
 

@@ -21,6 +21,7 @@
 #include "rafare/models/hierarchical_sdf.h"
 #include "rafare/models/released_keys.h"
 #include "rafare/models/sdf_nets.h"
+#include "rafare/nn/feature_blur.h"
 #include "rafare/nn/init_weights.h"
 #include "tests/expect_error.h"
 
@@ -99,6 +100,23 @@ TEST(BaseSdfNet, QueryErrors) {
   expect_mentions(error_of([&] { net->query(inside_points(1, 3), plain_calib(1)); }), {"batch 1", "batch 2"});
   expect_mentions(error_of([&] { rm::BaseSdfNet(rm::BaseSdfNetOptions().backbone(small_hg())); }),
                   {"filter_channels[0]", "33", "257"});
+}
+
+// model.base.feature_blur: the kept maps are the backbone's, blurred; the
+// parameters (and so the checkpoint keys) are the same.
+TEST(BaseSdfNet, FeatureBlurBlursTheKeptMapsOnly) {
+  torch::NoGradGuard no_grad;
+  rm::BaseSdfNet plain = small_base();
+  rm::BaseSdfNet blurred(rm::BaseSdfNetOptions().backbone(small_hg()).head(kSmallHead).feature_blur(1));
+  rn::init_weights(*plain, 8);
+  rn::init_weights(*blurred, 8);
+  ASSERT_EQ(plain->named_parameters().keys(), blurred->named_parameters().keys());
+  const at::Tensor img = at::randn({1, 4, 64, 64});
+  plain->filter(img);
+  blurred->filter(img);
+  ASSERT_EQ(plain->features().size(), blurred->features().size());
+  for (size_t i = 0; i < plain->features().size(); ++i)
+    EXPECT_LT((blurred->features()[i] - rn::binomial_blur(plain->features()[i], 1)).abs().max().item<float>(), 1e-6f);
 }
 
 TEST(FineSdfNet, OnePredictionAndShallowFeatures) {

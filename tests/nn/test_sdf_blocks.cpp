@@ -8,6 +8,8 @@
 #include <ATen/ops/arange.h>
 #include <ATen/ops/conv1d.h>
 #include <ATen/ops/eye.h>
+#include <ATen/ops/full.h>
+#include <ATen/ops/stack.h>
 #include <ATen/ops/leaky_relu.h>
 #include <ATen/ops/cat.h>
 #include <ATen/ops/randn.h>
@@ -15,6 +17,8 @@
 #include <ATen/ops/tensor.h>
 #include <torch/types.h>
 
+#include <algorithm>
+#include <cmath>
 #include <set>
 #include <string>
 #include <vector>
@@ -231,6 +235,86 @@ TEST(PixelQuery, BicubicFeaturesAreSmoothAcrossCells) {
   const at::Tensor centre = at::tensor({-1 + 2.0 * 3 / 7, -1 + 2.0 * 5 / 7}, at::kDouble).view({1, 1, 1, 2});
   for (auto mode : {rn::FeatureInterpolation::kBilinear, rn::FeatureInterpolation::kBicubic})
     EXPECT_NEAR(rn::sample_features(feat, centre, mode).item<double>(), feat[0][0][5][3].item<double>(), 1e-12);
+}
+
+// The four cells' weights are grid_sample's bilinear ones (align_corners),
+// at every (u, v) of the image, its border included.
+TEST(PixelQuery, CellCornersAreBilinearSampling) {
+  at::manual_seed(4);
+  const int64_t h = 5, w = 7, n = 500;
+  const at::Tensor feat = at::randn({1, 3, h, w}, at::kDouble);
+  at::Tensor uv = at::rand({n, 2}, at::kDouble) * 2 - 1;
+  uv = at::cat({uv, at::tensor({-1.0, -1.0, 1.0, 1.0, 1.0, -1.0}, at::kDouble).view({3, 2})}, 0);
+  const rn::CellCorners k = rn::cell_corners(uv, h, w);
+  ASSERT_EQ(k.index.sizes(), (std::vector<int64_t>{n + 3, 4}));
+  EXPECT_TRUE((k.weight >= 0).all().item<bool>());
+  EXPECT_LT((k.weight.sum(1) - 1).abs().max().item<double>(), 1e-12);
+  EXPECT_TRUE(((k.index >= 0) & (k.index < h * w)).all().item<bool>());
+  const at::Tensor flat = feat.view({3, h * w});
+  const at::Tensor blended = (flat.index_select(1, k.index.view({-1})).view({3, n + 3, 4}) * k.weight).sum(2);
+  const at::Tensor want = rn::sample_features(feat, uv.view({1, 1, n + 3, 2}), rn::FeatureInterpolation::kBilinear)
+                              .view({3, n + 3});
+  EXPECT_LT((blended - want).abs().max().item<double>(), 1e-12);
+  expect_mentions(error_of([&] { rn::cell_corners(at::zeros({4, 3}), h, w); }), {"[..., 2]", "[4, 3]"});
+}
+
+// Blending the head's predictions of the four cells: equal to the feature
+// blend at cell centres; inside a cell, at a fixed depth, bilinear in (u, v)
+// (no ripple from the head's nonlinearity, which the feature blend shows);
+// gradients reach the four cells' features only.
+TEST(PixelQuery, PredictionBlendIsBilinearInsideACell) {
+  at::manual_seed(5);
+  rn::SdfMlp mlp(rn::SdfMlpOptions().filter_channels({9, 32, 16, 8, 1}).res_layers({2}));
+  rn::init_weights(*mlp, 9, 1.0);
+  mlp->to(at::kDouble);
+  const int64_t h = 6, w = 6;
+  const at::Tensor feat = at::randn({1, 8, h, w}, at::kDouble) * 3;
+  const rn::PixelQueryOptions by_features, by_predictions = rn::PixelQueryOptions().blend(rn::QueryBlend::kPredictions);
+  auto centre = [&](int64_t c) { return -1 + 2.0 * double(c) / double(w - 1); };
+  // Cell centres, each at its own depth.
+  const at::Tensor uvz = at::tensor({centre(2), centre(3), 0.2, centre(0), centre(5), -0.4, centre(5), centre(0), 0.7},
+                                    at::kDouble)
+                             .view({1, 3, 3});
+  EXPECT_LT((rn::query_head(*mlp, feat, uvz, by_predictions) - rn::query_head(*mlp, feat, uvz, by_features))
+                .abs()
+                .max()
+                .item<double>(),
+            1e-12);
+  // A line across cells 1..4 at v between rows 2 and 3, depth 0.3.
+  const int64_t n = 4001;
+  const at::Tensor u = at::linspace(centre(1), centre(4), n, at::kDouble);
+  const at::Tensor line =
+      at::stack({u, at::full({n}, 0.5 * (centre(2) + centre(3)), at::kDouble), at::full({n}, 0.3, at::kDouble)}, 1)
+          .unsqueeze(0);
+  // The largest second difference away from the two cell edges inside the line.
+  auto curvature_inside_cells = [&](const rn::PixelQueryOptions& q) {
+    const at::Tensor p = rn::query_head(*mlp, feat, line, q).view({n});
+    const at::Tensor d2 = (p.narrow(0, 2, n - 2) - 2 * p.narrow(0, 1, n - 2) + p.narrow(0, 0, n - 2)).abs();
+    double worst = 0;
+    for (int64_t i = 0; i < n - 2; ++i) {
+      const double cells = (u[i + 1].item<double>() - centre(1)) / (centre(2) - centre(1));  // 0 .. 3
+      if (std::abs(cells - std::round(cells)) > 0.01) worst = std::max(worst, d2[i].item<double>());
+    }
+    return worst;
+  };
+  const double features = curvature_inside_cells(by_features), predictions = curvature_inside_cells(by_predictions);
+  EXPECT_GT(features, 1e-3);      // the head bends the blend of features inside a cell (0.11 here)
+  EXPECT_LT(predictions, 1e-11);  // linear along u inside a cell: rounding only (1e-13 here)
+  // Gradients: one point, four cells.
+  const at::Tensor f = feat.clone().requires_grad_(true);
+  const at::Tensor one = at::tensor({0.5 * (centre(2) + centre(3)), 0.3 * centre(1) + 0.7 * centre(2), 0.1}, at::kDouble)
+                             .view({1, 1, 3});
+  rn::query_head(*mlp, f, one, by_predictions).sum().backward();
+  const at::Tensor touched = (f.grad().abs().sum(1) > 0).view({h, w});
+  EXPECT_EQ(touched.sum().item<int64_t>(), 4);
+  EXPECT_TRUE(touched[1][2].item<bool>() && touched[1][3].item<bool>() && touched[2][2].item<bool>() &&
+              touched[2][3].item<bool>());
+  expect_mentions(error_of([&] {
+                    rn::query_head(*mlp, feat, uvz,
+                                   rn::PixelQueryOptions().blend(rn::QueryBlend::kPredictions).interpolation(
+                                       rn::FeatureInterpolation::kBicubic));
+                  }),
+                  {"bilinear", "model.base.blend"});
 }
 
 TEST(PixelQuery, OutsideTheImagePredictsExactlyZero) {
