@@ -101,29 +101,24 @@ TEST(SdfMlpProjected, RejectsWrongShapes) {
                   {"expected 2"});
 }
 
-TEST(ColumnQuery, MatchesQueryOnBaseNet) {
-  rm::BaseSdfNet net(rm::BaseSdfNetOptions().backbone(small_hg()).head(
-      rn::SdfMlpOptions().filter_channels({33, 64, 32, 16, 8, 1})));
-  rn::init_weights(*net, 1);
-  expect_parity(*net, 4);
-}
-
-TEST(ColumnQuery, MatchesQueryWithBicubicFeatures) {
+// The small f_base with the given query options, initialised with `seed`.
+static rm::BaseSdfNet small_base(const rn::PixelQueryOptions& query, uint64_t seed) {
   rm::BaseSdfNet net(rm::BaseSdfNetOptions()
                          .backbone(small_hg())
                          .head(rn::SdfMlpOptions().filter_channels({33, 64, 32, 16, 8, 1}))
-                         .query(rn::PixelQueryOptions().interpolation(rn::FeatureInterpolation::kBicubic)));
-  rn::init_weights(*net, 6);
-  expect_parity(*net, 4);
+                         .query(query));
+  rn::init_weights(*net, seed);
+  return net;
+}
+
+TEST(ColumnQuery, MatchesQueryOnBaseNet) { expect_parity(*small_base(rn::PixelQueryOptions(), 1), 4); }
+
+TEST(ColumnQuery, MatchesQueryWithBicubicFeatures) {
+  expect_parity(*small_base(rn::PixelQueryOptions().interpolation(rn::FeatureInterpolation::kBicubic), 6), 4);
 }
 
 TEST(ColumnQuery, MatchesQueryWithPredictionBlend) {
-  rm::BaseSdfNet net(rm::BaseSdfNetOptions()
-                         .backbone(small_hg())
-                         .head(rn::SdfMlpOptions().filter_channels({33, 64, 32, 16, 8, 1}))
-                         .query(rn::PixelQueryOptions().blend(rn::QueryBlend::kPredictions)));
-  rn::init_weights(*net, 7);
-  expect_parity(*net, 4);
+  expect_parity(*small_base(rn::PixelQueryOptions().blend(rn::QueryBlend::kPredictions), 7), 4);
 }
 
 TEST(ColumnQuery, MatchesQueryOnFineNet) {
