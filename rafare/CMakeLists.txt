@@ -39,14 +39,16 @@ target_link_libraries(rafare_synth PUBLIC ${OpenCV_LIBS})
 
 set(cli_libs rafare_dataset rafare_benchmark rafare_synth rafare_video)
 if(RAFARE_WITH_TORCH)
-  rafare_layer(rafare_data data rafare_dataset ${TORCH_LIBRARIES})
-  target_precompile_headers(rafare_data PRIVATE ${PROJECT_SOURCE_DIR}/rafare/core/torch_pch.h)
   # nn: network building blocks (no files); models: the method's networks;
   # engine: trainer, checkpoints, logging (joins models, data and files).
+  # nn compiles the one torch precompiled header; every other torch layer and
+  # program reuses it (REUSE_FROM: one 16 s compilation instead of six).
   rafare_layer(rafare_nn nn ${TORCH_LIBRARIES} rafare_core)
   target_precompile_headers(rafare_nn PRIVATE ${PROJECT_SOURCE_DIR}/rafare/core/torch_pch.h)
+  rafare_layer(rafare_data data rafare_dataset ${TORCH_LIBRARIES})
+  target_precompile_headers(rafare_data REUSE_FROM rafare_nn)
   rafare_layer(rafare_models models rafare_nn rafare_geometry)
-  target_precompile_headers(rafare_models PRIVATE ${PROJECT_SOURCE_DIR}/rafare/core/torch_pch.h)
+  target_precompile_headers(rafare_models REUSE_FROM rafare_nn)
   # dist: processes of one run joined through c10d (TCPStore, ProcessGroupGloo,
   # ProcessGroupNCCL where this LibTorch has CUDA and NCCL), the local launcher.
   rafare_layer(rafare_dist dist ${TORCH_LIBRARIES} rafare_core)
@@ -60,10 +62,10 @@ if(RAFARE_WITH_TORCH)
     target_compile_definitions(rafare_dist PRIVATE USE_C10D_NCCL=1 RAFARE_WITH_NCCL=1)
   endif()
   rafare_layer(rafare_engine engine rafare_models rafare_data rafare_synth rafare_dist rafare_report)
-  target_precompile_headers(rafare_engine PRIVATE ${PROJECT_SOURCE_DIR}/rafare/core/torch_pch.h)
+  target_precompile_headers(rafare_engine REUSE_FROM rafare_nn)
   # eval: image-to-mesh reconstruction and evaluation (joins engine and geometry).
   rafare_layer(rafare_eval eval rafare_engine rafare_video)
-  target_precompile_headers(rafare_eval PRIVATE ${PROJECT_SOURCE_DIR}/rafare/core/torch_pch.h)
+  target_precompile_headers(rafare_eval REUSE_FROM rafare_nn)
   list(APPEND cli_libs rafare_data rafare_engine rafare_eval)
 endif()
 
@@ -78,4 +80,14 @@ endif()
 rafare_program(rafare SOURCES ${cli_srcs} LIBS ${cli_libs} CLI11::CLI11)
 if(RAFARE_WITH_TORCH)
   target_compile_definitions(rafare PRIVATE RAFARE_WITH_TORCH=1)
+  # The torch commands take the shared precompiled header (cmd_evaluate was
+  # 22 s without it); the others stay without torch's headers.
+  target_precompile_headers(rafare REUSE_FROM rafare_nn)
+  set(cli_pch_srcs ${cli_torch_srcs} cmd_evaluate.cpp cmd_synthesize.cpp)
+  foreach(f ${cli_srcs})
+    get_filename_component(n ${f} NAME)
+    if(NOT n IN_LIST cli_pch_srcs)
+      set_source_files_properties(${f} PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
+    endif()
+  endforeach()
 endif()

@@ -14,7 +14,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 packages=(
-  build-essential cmake pkg-config ccache git
+  build-essential cmake ninja-build pkg-config ccache git
   libtorch-dev libopenblas0-openmp libjemalloc-dev libgloo-dev
   libeigen3-dev libyaml-cpp-dev libtinyobjloader-dev libopencv-dev
   libcli11-dev nlohmann-json3-dev libgtest-dev libbenchmark-dev zlib1g-dev
@@ -74,5 +74,10 @@ fi
 # Two compile jobs at most: a torch translation unit takes ~1 GB and these
 # machines have 2 cores.
 jobs="${RAFARE_JOBS:-2}"
-cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null
+# Ninja schedules object files across targets (Make waits for each library's
+# dependencies): a fresh build of the two programs in 6.5 instead of 7.3 min
+# here. A build/ configured earlier keeps its generator.
+generator=()
+[ -f build/CMakeCache.txt ] || generator=(-G Ninja)
+cmake -S . -B build "${generator[@]}" -DCMAKE_BUILD_TYPE=Release >/dev/null
 cmake --build build -j"$jobs" "${targets[@]}"
