@@ -3,6 +3,9 @@
 // predicted meshes, or on the FaceScape benchmark's own layout.
 #include <CLI/CLI.hpp>
 
+#include <atomic>
+#include <exception>
+
 #include <chrono>
 #include <cmath>
 #include <utility>
@@ -78,28 +81,17 @@ cv::Mat label(cv::Mat panel, const std::string& text) {
   return panel;
 }
 
-// Input, ground truth and each method's mesh side by side (cube frame, orthographic).
-void write_render(const std::string& path, const bm::EvalCase& c, const std::vector<std::string>& methods,
-                  const std::vector<std::string>& pred_paths) {
+// Input, ground truth and each method's mesh side by side (cube frame,
+// orthographic), from their shaded panels (an empty one: no input, or a
+// missing or unreadable prediction, shown white).
+void write_render(const std::string& path, const cv::Mat& input, const cv::Mat& ground_truth,
+                  const std::vector<std::string>& methods, const std::vector<cv::Mat>& preds) {
   std::vector<cv::Mat> panels;
-  if (!c.image_path.empty()) {
-    const cv::Mat image = rafare::render::read_image(c.image_path, cv::IMREAD_COLOR);
-    if (!image.empty())
-      panels.push_back(label(rafare::render::resize_square(rafare::render::center_square(image), kPanel,
-                                                           rafare::render::ResizeMode::kImage),
-                             "input"));
-  }
-  panels.push_back(label(shaded(rafare::geometry::read_mesh(c.gt_path)), "ground truth"));
-  for (size_t m = 0; m < methods.size(); ++m) {
-    cv::Mat p(kPanel, kPanel, CV_8UC3, cv::Scalar::all(255));
-    if (!pred_paths[m].empty() && fs::is_regular_file(pred_paths[m])) {
-      try {
-        p = shaded(rafare::geometry::read_mesh(pred_paths[m]));
-      } catch (const Error&) {
-      }
-    }
-    panels.push_back(label(p, methods[m]));
-  }
+  if (!input.empty()) panels.push_back(label(input.clone(), "input"));
+  panels.push_back(label(ground_truth.clone(), "ground truth"));
+  for (size_t m = 0; m < methods.size(); ++m)
+    panels.push_back(label(preds[m].empty() ? cv::Mat(kPanel, kPanel, CV_8UC3, cv::Scalar::all(255)) : preds[m].clone(),
+                           methods[m]));
   cv::Mat row;
   cv::hconcat(panels, row);
   rafare::render::write_png(path, row);
@@ -377,45 +369,70 @@ int run_evaluate(int argc, char** argv) {
     report.viewer = report.viewer_note.empty();
     if (!report.viewer) std::fprintf(stderr, "rafare evaluate: report.html without its 3D viewer: %s\n", report.viewer_note.c_str());
   }
-  rafare::Progress progress("evaluate: images", static_cast<int64_t>(suite.cases.size()));
-  for (const bm::EvalCase& c : suite.cases) {
-    const rafare::geometry::TriangleMesh gt = bm::load_ground_truth(c);
-    std::vector<std::string> paths;
+  // Images are evaluated two (or --threads) at a time; each one's lines,
+  // results and report row are taken in image order, so every output is the
+  // serial run's (the protocol's sums are serial within an image).
+  struct CaseOutput {
+    std::string log;
+    std::vector<bm::ImageResult> results;
     bm::ReportImage image;
+    std::exception_ptr error;
+  };
+  if (!no_heatmaps)
+    for (const std::string& m : methods) fs::create_directories(fs::path(out) / "heatmaps" / slug(m));
+  if (!no_renders) fs::create_directories(fs::path(out) / "renders");
+  auto evaluate_one = [&](size_t index) {
+    const bm::EvalCase& c = suite.cases[index];
+    CaseOutput o;
+    const rafare::geometry::TriangleMesh gt = bm::load_ground_truth(c);
+    bm::ReportImage& image = o.image;
     image.id = c.id;
     image.yaw = c.yaw;
     // The viewer's meshes: each method's heat mesh and the ground truth's
     // depth-map mesh, in the heat meshes' frame.
     std::vector<std::pair<std::string, rafare::geometry::TriangleMesh>> viewer_meshes;
     rafare::geometry::TriangleMesh viewer_gt;
+    const bool with_viewer = static_cast<int>(index) < report_3d && report.viewer;
     const fs::path panels = fs::path("renders") / c.id;
     if (!no_report) fs::create_directories(fs::path(out) / panels);
+    // Each mesh is read and shaded once, for the report's panels and the render row.
+    const bool shade = !no_report || (!no_renders && !c.image_path.empty());
+    cv::Mat input_panel;
+    if (shade && !c.image_path.empty()) {
+      const cv::Mat input = rafare::render::read_image(c.image_path, cv::IMREAD_COLOR);
+      if (!input.empty())
+        input_panel = rafare::render::resize_square(rafare::render::center_square(input), kPanel,
+                                                    rafare::render::ResizeMode::kImage);
+    }
+    const cv::Mat gt_panel = shade ? shaded(rafare::geometry::read_mesh(c.gt_path)) : cv::Mat();
+    std::vector<cv::Mat> pred_panels;
     for (size_t m = 0; m < methods.size(); ++m) {
       const std::string pred = bm::find_prediction(dirs[m], c.id);
-      paths.push_back(pred);
       bm::FaceEvaluation detail;
       bm::ImageResult r = bm::evaluate_case(c, gt, methods[m], pred, {}, &detail);
       const rafare::geometry::TriangleMesh heat_colored =
           r.success ? bm::heat_mesh(detail.heat_mesh, detail.heat_error, heat_max) : rafare::geometry::TriangleMesh{};
-      if (!no_heatmaps && r.success) {
-        const fs::path heat = fs::path(out) / "heatmaps" / slug(methods[m]);
-        fs::create_directories(heat);
-        rafare::geometry::write_ply((heat / (c.id + ".ply")).string(), heat_colored);
+      if (!no_heatmaps && r.success)
+        rafare::geometry::write_ply((fs::path(out) / "heatmaps" / slug(methods[m]) / (c.id + ".ply")).string(),
+                                    heat_colored);
+      cv::Mat pred_panel;  // empty: no prediction, or an unreadable one (its failure is in the row)
+      if (shade && !pred.empty() && fs::is_regular_file(pred)) {
+        try {
+          pred_panel = shaded(rafare::geometry::read_mesh(pred));
+        } catch (const Error&) {
+        }
       }
+      pred_panels.push_back(pred_panel);
       if (!no_report) {
         std::string shaded_png, heat_png;
-        if (!pred.empty()) {
-          try {
-            shaded_png = (panels / (slug(methods[m]) + ".png")).string();
-            rafare::render::write_png((fs::path(out) / shaded_png).string(), shaded(rafare::geometry::read_mesh(pred)));
-          } catch (const Error&) {
-            shaded_png.clear();  // an unreadable prediction: its failure is in the row
-          }
+        if (!pred_panel.empty()) {
+          shaded_png = (panels / (slug(methods[m]) + ".png")).string();
+          rafare::render::write_png((fs::path(out) / shaded_png).string(), pred_panel);
         }
         if (r.success) {
           heat_png = (panels / (slug(methods[m]) + "_heat.png")).string();
           rafare::render::write_png((fs::path(out) / heat_png).string(), heat_render(heat_colored, c.frame));
-          if (static_cast<int>(report.images.size()) < report_3d && report.viewer) {
+          if (with_viewer) {
             viewer_meshes.emplace_back(methods[m], heat_colored);
             if (viewer_gt.faces.empty()) viewer_gt = viewer_ground_truth(detail, c.frame);
           }
@@ -423,38 +440,60 @@ int run_evaluate(int argc, char** argv) {
         image.panels.shaded.push_back(shaded_png);
         image.panels.heat.push_back(heat_png);
       }
-      std::printf("%-12s %-10s CD %6.2f mm  MNE %.3f rad  CR %5.1f %%%s%s\n", methods[m].c_str(), c.id.c_str(), r.cd,
-                  r.mne, 100 * r.cr, r.note.empty() ? "" : "  ", r.note.c_str());
-      results.push_back(std::move(r));
-      case_of.push_back(&c);
+      char line[512];
+      std::snprintf(line, sizeof line, "%-12s %-10s CD %6.2f mm  MNE %.3f rad  CR %5.1f %%%s%s\n", methods[m].c_str(),
+                    c.id.c_str(), r.cd, r.mne, 100 * r.cr, r.note.empty() ? "" : "  ", r.note.c_str());
+      o.log += line;
+      o.results.push_back(std::move(r));
     }
-    if (!no_renders && !c.image_path.empty()) {
-      fs::create_directories(fs::path(out) / "renders");
-      write_render((fs::path(out) / "renders" / (c.id + ".png")).string(), c, methods, paths);
-    }
+    if (!no_renders && !c.image_path.empty())
+      write_render((fs::path(out) / "renders" / (c.id + ".png")).string(), input_panel, gt_panel, methods, pred_panels);
     if (!no_report) {
-      if (!c.image_path.empty()) {
-        const cv::Mat input = rafare::render::read_image(c.image_path, cv::IMREAD_COLOR);
-        if (!input.empty()) {
-          image.panels.input = (panels / "input.png").string();
-          rafare::render::write_png((fs::path(out) / image.panels.input).string(),
-                                    rafare::render::resize_square(rafare::render::center_square(input), kPanel,
-                                                                  rafare::render::ResizeMode::kImage));
-        }
+      if (!input_panel.empty()) {
+        image.panels.input = (panels / "input.png").string();
+        rafare::render::write_png((fs::path(out) / image.panels.input).string(), input_panel);
       }
       image.panels.ground_truth = (panels / "ground_truth.png").string();
-      rafare::render::write_png((fs::path(out) / image.panels.ground_truth).string(),
-                                shaded(rafare::geometry::read_mesh(c.gt_path)));
+      rafare::render::write_png((fs::path(out) / image.panels.ground_truth).string(), gt_panel);
       if (!viewer_meshes.empty() && !viewer_gt.faces.empty()) {
         const fs::path js = fs::path(out) / "report_files" / "meshes" / (c.id + ".js");
         fs::create_directories(js.parent_path());
         rafare::write_file_atomically(js.string(), bm::viewer_mesh_script(c.id, viewer_gt, viewer_meshes));
         image.has_meshes = true;
       }
-      report.images.push_back(std::move(image));
     }
-    progress.advance();
+    return o;
+  };
+  rafare::Progress progress("evaluate: images", static_cast<int64_t>(suite.cases.size()));
+  std::exception_ptr first_error;
+  std::atomic<bool> failed{false};
+  const auto n_cases = static_cast<int64_t>(suite.cases.size());
+#pragma omp parallel for ordered schedule(dynamic, 1)
+  for (int64_t i = 0; i < n_cases; ++i) {
+    CaseOutput o;
+    if (!failed.load()) {
+      try {
+        o = evaluate_one(static_cast<size_t>(i));
+      } catch (...) {
+        o.error = std::current_exception();
+        failed = true;
+      }
+    }
+#pragma omp ordered
+    {
+      if (o.error && !first_error) first_error = o.error;
+      if (!first_error) {
+        std::fputs(o.log.c_str(), stdout);
+        for (bm::ImageResult& r : o.results) {
+          results.push_back(std::move(r));
+          case_of.push_back(&suite.cases[static_cast<size_t>(i)]);
+        }
+        if (!no_report) report.images.push_back(std::move(o.image));
+        progress.advance();
+      }
+    }
   }
+  if (first_error) std::rethrow_exception(first_error);
   const std::string md = bm::write_report(out, suite, results, case_of);
   if (!no_report) {
     report.tables = bm::summarize_suite(suite, results, case_of);

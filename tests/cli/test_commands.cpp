@@ -263,6 +263,30 @@ TEST(Cli, EvaluateADatasetSplitFromPredictedMeshes) {
   }
   const std::string page = read_text(d / "eval" / "report.html");
   EXPECT_NE(page.find("<tr data-id=\"000003\""), std::string::npos);
+  // Images are evaluated in parallel; one thread writes the same files, byte
+  // for byte, and prints the same lines.
+  const auto result_lines = [](const std::string& out) {
+    std::istringstream in(out);
+    std::string kept, l;
+    while (std::getline(in, l))
+      if (l.rfind("evaluate:", 0) != 0 && l.rfind("wrote ", 0) != 0) kept += l + "\n";
+    return kept;
+  };
+  const Result serial = run("--threads 1 evaluate --dataset " + (d / "ds").string() + " --split all --pred " +
+                            (d / "pred").string() + " --method mine --out " + (d / "eval1").string());
+  ASSERT_EQ(serial.status, 0) << serial.output;
+  EXPECT_EQ(result_lines(serial.output), result_lines(r.output));
+  int files = 0;
+  for (const auto& e : fs::recursive_directory_iterator(d / "eval")) {
+    if (!e.is_regular_file()) continue;
+    const fs::path rel = fs::relative(e.path(), d / "eval");
+    EXPECT_EQ(read_text(d / "eval1" / rel), read_text(e.path())) << rel;
+    ++files;
+  }
+  int files1 = 0;
+  for (const auto& e : fs::recursive_directory_iterator(d / "eval1")) files1 += e.is_regular_file();
+  EXPECT_EQ(files1, files);
+  EXPECT_GT(files, 20);
 
   // Bad input names the culprit.
   r = run("evaluate --dataset " + (d / "ds").string() + " --split nope --pred " + (d / "pred").string() + " --out " +
