@@ -7,7 +7,9 @@
 #include <torch/csrc/autograd/custom_function.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <vector>
 
 #include "rafare/core/error.h"
 
@@ -29,21 +31,39 @@ inline void cubic_coefficients(float coeffs[4], float t) {
 }
 
 // One plane, in ATen's loop order: output rows, output columns, then the
-// 4 x 4 taps (x outer, y inner), border taps clamped.
+// 4 x 4 taps, border taps clamped. Every tap of one output pixel lands on a
+// different input pixel, so the taps' order within a pixel does not change
+// any sum: away from the border they are added a row of 4 at a time (what
+// ATen does, in the same float operations, so the result is bit-identical).
 void backward_plane(const float* go, float* gi, int64_t ih, int64_t iw, int64_t oh, int64_t ow) {
   const float hs = oh > 1 ? static_cast<float>(ih - 1) / static_cast<float>(oh - 1) : 0.f;
   const float ws = ow > 1 ? static_cast<float>(iw - 1) / static_cast<float>(ow - 1) : 0.f;
+  // The columns' taps, the same for every row.
+  std::vector<int64_t> col_x(ow);
+  std::vector<std::array<float, 4>> col_c(ow);
+  for (int64_t ox = 0; ox < ow; ++ox) {
+    const float real_x = ws * static_cast<float>(ox);
+    col_x[ox] = static_cast<int64_t>(std::floor(real_x));
+    cubic_coefficients(col_c[ox].data(), real_x - static_cast<float>(col_x[ox]));
+  }
   for (int64_t oy = 0; oy < oh; ++oy) {
     const float real_y = hs * static_cast<float>(oy);
     const int64_t in_y = static_cast<int64_t>(std::floor(real_y));
     float yc[4];
     cubic_coefficients(yc, real_y - static_cast<float>(in_y));
+    const bool rows_inside = in_y >= 1 && in_y + 2 <= ih - 1;
     for (int64_t ox = 0; ox < ow; ++ox) {
-      const float real_x = ws * static_cast<float>(ox);
-      const int64_t in_x = static_cast<int64_t>(std::floor(real_x));
-      float xc[4];
-      cubic_coefficients(xc, real_x - static_cast<float>(in_x));
+      const int64_t in_x = col_x[ox];
+      const float* xc = col_c[ox].data();
       const float v = go[oy * ow + ox];
+      if (rows_inside && in_x >= 1 && in_x + 2 <= iw - 1) {
+        float* g = gi + (in_y - 1) * iw + (in_x - 1);
+        for (int j = 0; j < 4; ++j, g += iw) {
+          const float vy = v * yc[j];
+          for (int i = 0; i < 4; ++i) g[i] += vy * xc[i];
+        }
+        continue;
+      }
       for (int i = 0; i < 4; ++i) {
         const int64_t x = std::max<int64_t>(std::min<int64_t>(in_x - 1 + i, iw - 1), 0);
         for (int j = 0; j < 4; ++j) {
