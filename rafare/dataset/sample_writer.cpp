@@ -67,8 +67,6 @@ void write_pair_sample(const std::string& dir_name, const std::string& what, con
   const geometry::SignedDistance sdf(mesh);
   const geometry::BandSamples band = sdf.narrow_band(o.grid, o.band);
   t->band += lap(&last);
-  const std::vector<float> box = geometry::box_filter_band(sdf, band, 5);
-  t->box_filter += lap(&last);
   // A uniform subset of the band: partial Fisher-Yates, then node order.
   std::vector<size_t> pick(band.index.size());
   for (size_t i = 0; i < pick.size(); ++i) pick[i] = i;
@@ -79,6 +77,11 @@ void write_pair_sample(const std::string& dir_name, const std::string& what, con
   }
   pick.resize(n);
   std::sort(pick.begin(), pick.end());
+  t->band += lap(&last);
+  // The box mean at the picked nodes only: the same values as filtering the
+  // whole band (bit for bit), without summing the nodes not written.
+  const std::vector<float> box = geometry::box_filter_band(sdf, band, 5, pick);
+  t->box_filter += lap(&last);
   const int64_t Rg = o.grid;
   const double h = 2.0 / o.grid;
   std::vector<float> rows(n * 5);
@@ -88,7 +91,7 @@ void write_pair_sample(const std::string& dir_name, const std::string& what, con
     rows[5 * s + 1] = static_cast<float>(-1 + h * static_cast<double>((idx / Rg) % Rg));
     rows[5 * s + 2] = static_cast<float>(-1 + h * static_cast<double>(idx % Rg));
     rows[5 * s + 3] = band.d[pick[s]];
-    rows[5 * s + 4] = box[pick[s]];
+    rows[5 * s + 4] = box[s];
   }
   write_npy<float>((dir / "sdf_samples.npy").string(), rows, {static_cast<int64_t>(n), 5});
   meta["band_nodes"] = band.index.size();

@@ -75,6 +75,13 @@ Grid box_filter(const Grid& grid, int k) {
 }
 
 std::vector<float> box_filter_band(const SignedDistance& sdf, const BandSamples& band, int k) {
+  std::vector<size_t> all(band.index.size());
+  for (size_t n = 0; n < all.size(); ++n) all[n] = n;
+  return box_filter_band(sdf, band, k, all);
+}
+
+std::vector<float> box_filter_band(const SignedDistance& sdf, const BandSamples& band, int k,
+                                   const std::vector<size_t>& at) {
   check_k(k, "box_filter_band");
   const int R = band.resolution;
   if (R < 2) throw Error("box_filter_band: band resolution " + std::to_string(R) + " (expected >= 2)");
@@ -97,11 +104,17 @@ std::vector<float> box_filter_band(const SignedDistance& sdf, const BandSamples&
     if (idx < 0 || idx >= R3 || (n > 0 && idx <= band.index[n - 1]))
       throw Error("box_filter_band: band index " + std::to_string(idx) + " at " + std::to_string(n) +
                   " out of range or not ascending (R = " + std::to_string(R) + ")");
+    max_abs = std::max(max_abs, static_cast<double>(std::abs(band.d[n])));
+  }
+  for (size_t t = 0; t < at.size(); ++t) {
+    if (at[t] >= band.index.size() || (t > 0 && at[t] <= at[t - 1]))
+      throw Error("box_filter_band: position " + std::to_string(at[t]) + " at " + std::to_string(t) +
+                  " out of the band's " + std::to_string(band.index.size()) + " nodes or not ascending");
+    const int64_t idx = band.index[at[t]];
     const int kk = static_cast<int>(idx % R);
     const int k0 = std::max(kk - r, 0), k1 = std::min(kk + r, R - 1);
     std::memset(&mask[idx - kk + k0], 1, k1 - k0 + 1);
     slab_used[idx / R2] = 1;
-    max_abs = std::max(max_abs, static_cast<double>(std::abs(band.d[n])));
   }
 #pragma omp parallel
   {
@@ -125,6 +138,7 @@ std::vector<float> box_filter_band(const SignedDistance& sdf, const BandSamples&
   std::vector<int64_t> slab_start(R + 1, 0);  // need position where each i-slab starts
   size_t b = 0;
   auto add = [&](int64_t idx) {
+    while (b < band.index.size() && band.index[b] < idx) ++b;  // band nodes no target reads
     if (b < band.index.size() && band.index[b] == idx) {
       value.push_back(band.d[b++]);
     } else {
@@ -187,10 +201,10 @@ std::vector<float> box_filter_band(const SignedDistance& sdf, const BandSamples&
   // k i-slabs around its current slab as dense R^2 planes (slot i mod k; only
   // needed nodes are written, and only those are read), and sums kLanes
   // nodes of one slab side by side for instruction-level parallelism.
-  std::vector<float> out(band.index.size());
+  std::vector<float> out(at.size());
   const double inv = 1.0 / (static_cast<double>(k) * k * k);
-  std::vector<int64_t> band_slab(R + 1, 0);
-  for (const int64_t idx : band.index) ++band_slab[idx / R2 + 1];
+  std::vector<int64_t> band_slab(R + 1, 0);  // target position where each i-slab starts
+  for (const size_t n : at) ++band_slab[band.index[n] / R2 + 1];
   for (int i = 0; i < R; ++i) band_slab[i + 1] += band_slab[i];
 #pragma omp parallel
   {
@@ -216,7 +230,7 @@ std::vector<float> box_filter_band(const SignedDistance& sdf, const BandSamples&
         const int lanes = static_cast<int>(std::min<int64_t>(kLanes, band_slab[i + 1] - n0));
         int jj[kLanes], kk[kLanes];
         for (int l = 0; l < kLanes; ++l) {
-          const int64_t idx = band.index[n0 + std::min(l, lanes - 1)];  // pad with the last node
+          const int64_t idx = band.index[at[n0 + std::min(l, lanes - 1)]];  // pad with the last node
           jj[l] = static_cast<int>((idx / R) % R);
           kk[l] = static_cast<int>(idx % R);
         }

@@ -22,5 +22,11 @@ Grid box_filter(const Grid& grid, int k);
 // evaluated, each node once (SignedDistance::bounded_nodes). Memory: R^3
 // bytes for a mask, the values, and k R^2 floats per thread for the sums.
 std::vector<float> box_filter_band(const SignedDistance& sdf, const BandSamples& band, int k);
+// The same values at the band nodes of positions `at` only (ascending
+// positions into band.index), bit for bit: a sample of the band is filtered
+// without summing the rest (the rim around the band is still evaluated
+// where a target's neighbourhood reaches it).
+std::vector<float> box_filter_band(const SignedDistance& sdf, const BandSamples& band, int k,
+                                   const std::vector<size_t>& at);
 
 }  // namespace rafare::geometry

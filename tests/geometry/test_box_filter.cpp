@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include "rafare/core/error.h"
+#include "tests/expect_error.h"
 #include "tests/geometry/shapes.h"
 
 namespace rafare::geometry {
@@ -66,6 +67,32 @@ TEST(BoxFilter, BandFilterEqualsDenseFilterAtBandNodes) {
     }
     EXPECT_GT(max_high, 0);  // the high-pass target d - box5(d) is not trivially zero
     EXPECT_EQ(box_filter_band(sdf, b, 1), b.d);
+  }
+}
+
+// The generator filters only the nodes it writes: the same floats, bit for
+// bit, whichever subset (the border-clamped band included).
+TEST(BoxFilter, BandFilterAtASubsetEqualsTheWholeBandsValues) {
+  for (const auto& [m, band] : {std::make_pair(test_shapes::bumpy_head(8), 0.08),
+                                std::make_pair(test_shapes::geodesic_sphere(8, 0.92), 0.15)}) {
+    const SignedDistance sdf(m);
+    const BandSamples b = sdf.narrow_band(40, band);
+    const std::vector<float> whole = box_filter_band(sdf, b, 5);
+    for (const size_t stride : {1u, 2u, 7u, 97u}) {
+      std::vector<size_t> at;
+      for (size_t n = stride / 2; n < b.index.size(); n += stride) at.push_back(n);
+      at.push_back(b.index.size() - 1);  // the last node (ascending: stride 1 already has it)
+      if (at.size() > 1 && at[at.size() - 2] == at.back()) at.pop_back();
+      const std::vector<float> part = box_filter_band(sdf, b, 5, at);
+      ASSERT_EQ(part.size(), at.size());
+      for (size_t t = 0; t < at.size(); ++t) ASSERT_EQ(part[t], whole[at[t]]) << "stride " << stride << " node " << at[t];
+    }
+    EXPECT_TRUE(box_filter_band(sdf, b, 5, {}).empty());
+    rafare::testing::expect_mentions(rafare::testing::error_of([&] { box_filter_band(sdf, b, 5, {3, 2}); }),
+                                     {"position 2", "not ascending"});
+    rafare::testing::expect_mentions(
+        rafare::testing::error_of([&] { box_filter_band(sdf, b, 5, {b.index.size()}); }),
+        {std::to_string(b.index.size()), "out of the band"});
   }
 }
 
