@@ -3,7 +3,7 @@
 # the embedded procedural pseudo-pair dataset in datasets/embedded (once; it is
 # deterministic for its seed), print its summary, load it through the training
 # loader, train configs/demo.yaml (quick.yaml with a deeper, wider, longer
-# f_base; base -> fine -> normals, about 35 minutes on 2 cores) into
+# f_base; base -> fine -> normals, about 25-30 minutes on 2 cores) into
 # experiments/demo, export its deployment bundle, then reconstruct and
 # evaluate the test split (FaceScape protocol) level by level (f_base,
 # f_base + f_fine, all three) beside the mean-shape baseline.
