@@ -200,6 +200,11 @@ void declare_model_keys(Schema& s) {
                "passes of a 3x3 binomial blur over f_base's (and the occupancy net's) feature maps before they are "
                "read: 0 = none (the paper); 1 removes the pattern that alternates from cell to cell",
                Range::between(0, 4))
+      .add_int("model.base.global_code", 0,
+               "channels of a global code appended to every cell of f_base's (and the occupancy net's) feature "
+               "maps: the map pooled to 4 x 4, a linear layer and a leaky ReLU (not in the paper; what the whole "
+               "image says, for points it does not show); 0 = none (the paper)",
+               Range::between(0, 1024))
       .add_string("model.base.down", "ave_pool",
                   "the stem's second halving: ave_pool (released; output stride 4) or none (stride 2)",
                   {"ave_pool", "none"})

@@ -80,6 +80,14 @@ Entries entries_of(const GenericDict& d, const std::string& where) {
 const std::set<std::string> kSdfModules{"base", "fine"};
 const std::set<std::string> kNormalModules{"normal_front", "normal_back"};
 
+// A global code (model.base.global_code) widens the head and adds keys the
+// released PIFUNet does not have, so no released file is written for it.
+bool has_global_code(const torch::nn::Module& net) {
+  for (const auto& p : net.named_parameters())
+    if (p.key().rfind("global_code.", 0) == 0) return true;
+  return false;
+}
+
 // Copies `saved` into `module` if it holds exactly the module's keys with the
 // same shapes; otherwise returns the first difference (nothing copied).
 std::string load_exact(const Entries& saved, torch::nn::Module& module) {
@@ -204,6 +212,8 @@ ExportReport export_bundle(const std::string& checkpoint, const std::string& out
           const std::string diff = load_exact(saved, *net);
           if (!diff.empty()) {
             m.released_note = "the network built from the config does not match the checkpoint (" + diff + ")";
+          } else if (has_global_code(*net)) {
+            m.released_note = "model.base.global_code has no counterpart in the released code";
           } else {
             const models::NamedTensors released = models::to_released_state_dict(*net, models::ReleasedCode::kRafare);
             m.released_file = (fs::path(out_dir) / (name + ".released.pth")).string();

@@ -66,17 +66,19 @@ ModelConfig model_config_from(const Config& c) {
                   c.get_string("model.interpolation"));
     base_query.blend(nn::QueryBlend::kPredictions);
   }
-  const int64_t blur = c.get_int("model.base.feature_blur");
+  const int64_t blur = c.get_int("model.base.feature_blur"), code = c.get_int("model.base.global_code");
   m.base.backbone(hg)
-      .head(sdf_head(bf, c.get_int_list("model.base.mlp")))
+      .head(sdf_head(bf + code, c.get_int_list("model.base.mlp")))
       .query(base_query)
       .input_downsample(base_downsample)
-      .feature_blur(blur);
+      .feature_blur(blur)
+      .global_code(code);
   m.occupancy.backbone(hg)
-      .head(nn::SdfMlpOptions::pifu_occupancy(head_channels(bf, c.get_int_list("model.base.mlp"))))
+      .head(nn::SdfMlpOptions::pifu_occupancy(head_channels(bf + code, c.get_int_list("model.base.mlp"))))
       .query(base_query)
       .input_downsample(base_downsample)
-      .feature_blur(blur);
+      .feature_blur(blur)
+      .global_code(code);
 
   const int64_t ff = c.get_int("model.fine.features"), fgroups = c.get_int("model.fine.norm_groups");
   check_groups(ff, fgroups, "model.fine.norm_groups", "model.fine.features");

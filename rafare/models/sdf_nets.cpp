@@ -2,6 +2,7 @@
 
 #include <ATen/ops/avg_pool2d.h>
 
+#include <algorithm>
 #include <sstream>
 
 #include "rafare/core/error.h"
@@ -16,7 +17,7 @@ namespace {
 
 void check_head_width(const nn::SdfMlpOptions& head, int64_t feature_channels, const std::string& what) {
   if (head.filter_channels().empty() || head.filter_channels().front() != feature_channels + 1)
-    throw Error(what + ": head.filter_channels[0] must be the feature channels + 1 (depth) = " +
+    throw Error(what + ": head.filter_channels[0] must be the feature channels (with the global code's) + 1 (depth) = " +
                 std::to_string(feature_channels + 1) + ", got " +
                 (head.filter_channels().empty() ? std::string("none") : std::to_string(head.filter_channels().front())));
   if (head.filter_channels().back() != 1)
@@ -50,11 +51,36 @@ std::vector<at::Tensor> PixelAlignedNetImpl::forward(const at::Tensor& images, c
   return query(points, calib);
 }
 
+namespace {
+
+// One nn::GlobalCode per stack, registered after the head (a net without one
+// keeps the released keys and parameter order).
+std::vector<nn::GlobalCode> make_global_codes(torch::nn::Module& net, const nn::HGFilterOptions& backbone,
+                                              int64_t channels, const std::string& what) {
+  if (channels < 0) throw Error(what + ": global_code must be >= 0, got " + std::to_string(channels));
+  std::vector<nn::GlobalCode> codes;
+  if (channels == 0) return codes;
+  auto list = net.register_module("global_code", torch::nn::ModuleList());
+  for (int64_t i = 0; i < backbone.num_stacks(); ++i) {
+    codes.emplace_back(nn::GlobalCodeOptions(backbone.hourglass_dim(), channels));
+    list->push_back(codes.back());
+  }
+  return codes;
+}
+
+std::vector<at::Tensor> with_global_codes(std::vector<at::Tensor> maps, std::vector<nn::GlobalCode>& codes) {
+  for (size_t i = 0; i < codes.size() && i < maps.size(); ++i) maps[i] = codes[i]->forward(maps[i]);
+  return maps;
+}
+
+}  // namespace
+
 BaseSdfNetImpl::BaseSdfNetImpl(const BaseSdfNetOptions& o) : PixelAlignedNetImpl(o.head(), o.query()), options(o) {
-  check_head_width(o.head(), o.backbone().hourglass_dim(), "BaseSdfNet");
+  check_head_width(o.head(), o.backbone().hourglass_dim() + std::max<int64_t>(o.global_code(), 0), "BaseSdfNet");
   // Registration order backbone, head: the released PIFUNet's.
   backbone = register_module("backbone", nn::HGFilter(o.backbone()));
   register_module("head", mlp());
+  global_code = make_global_codes(*this, o.backbone(), o.global_code(), "BaseSdfNet");
 }
 
 namespace {
@@ -75,8 +101,9 @@ std::vector<at::Tensor> blurred(std::vector<at::Tensor> maps, int64_t passes) {
 }  // namespace
 
 std::vector<at::Tensor> BaseSdfNetImpl::encode(const at::Tensor& images) {
-  return blurred(backbone->forward(downsampled(images, options.input_downsample(), "BaseSdfNet")),
-                 options.feature_blur());
+  return with_global_codes(
+      blurred(backbone->forward(downsampled(images, options.input_downsample(), "BaseSdfNet")), options.feature_blur()),
+      global_code);
 }
 
 FineSdfNetImpl::FineSdfNetImpl(const FineSdfNetOptions& o) : PixelAlignedNetImpl(o.head(), o.query()), options(o) {
@@ -89,14 +116,16 @@ std::vector<at::Tensor> FineSdfNetImpl::encode(const at::Tensor& images) { retur
 
 OccupancyNetImpl::OccupancyNetImpl(const OccupancyNetOptions& o)
     : PixelAlignedNetImpl(o.head(), o.query()), options(o) {
-  check_head_width(o.head(), o.backbone().hourglass_dim(), "OccupancyNet");
+  check_head_width(o.head(), o.backbone().hourglass_dim() + std::max<int64_t>(o.global_code(), 0), "OccupancyNet");
   backbone = register_module("backbone", nn::HGFilter(o.backbone()));
   register_module("head", mlp());
+  global_code = make_global_codes(*this, o.backbone(), o.global_code(), "OccupancyNet");
 }
 
 std::vector<at::Tensor> OccupancyNetImpl::encode(const at::Tensor& images) {
-  return blurred(backbone->forward(downsampled(images, options.input_downsample(), "OccupancyNet")),
-                 options.feature_blur());
+  return with_global_codes(blurred(backbone->forward(downsampled(images, options.input_downsample(), "OccupancyNet")),
+                                   options.feature_blur()),
+                           global_code);
 }
 
 }  // namespace rafare::models

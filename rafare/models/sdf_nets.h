@@ -19,6 +19,7 @@
 #include <torch/nn/pimpl.h>
 
 #include "rafare/nn/equal_conv.h"
+#include "rafare/nn/global_code.h"
 #include "rafare/nn/hourglass.h"
 #include "rafare/nn/sdf_mlp.h"
 
@@ -64,7 +65,11 @@ struct BaseSdfNetOptions {
   // Passes of nn::binomial_blur over every feature map before it is kept
   // (0: none, the paper).
   TORCH_ARG(int64_t, feature_blur) = 0;
-  // filter_channels[0] must be backbone.hourglass_dim + 1 (the depth channel).
+  // Channels of an nn::GlobalCode appended to every kept map, after the blur
+  // (one per stack, registered global_code.<i>; 0: none, the paper).
+  TORCH_ARG(int64_t, global_code) = 0;
+  // filter_channels[0] must be backbone.hourglass_dim + global_code + 1 (the
+  // depth channel).
   TORCH_ARG(nn::SdfMlpOptions, head) = nn::SdfMlpOptions();
   TORCH_ARG(nn::PixelQueryOptions, query) = nn::PixelQueryOptions();
 };
@@ -74,6 +79,7 @@ class BaseSdfNetImpl : public PixelAlignedNetImpl {
   explicit BaseSdfNetImpl(const BaseSdfNetOptions& options = {});
   BaseSdfNetOptions options;
   nn::HGFilter backbone{nullptr};
+  std::vector<nn::GlobalCode> global_code;  // empty when options.global_code() == 0
 
  protected:
   std::vector<at::Tensor> encode(const at::Tensor& images) override;
@@ -108,6 +114,7 @@ struct OccupancyNetOptions {
   TORCH_ARG(nn::HGFilterOptions, backbone) = nn::HGFilterOptions();
   TORCH_ARG(int64_t, input_downsample) = 1;  // as BaseSdfNetOptions'
   TORCH_ARG(int64_t, feature_blur) = 0;      // as BaseSdfNetOptions'
+  TORCH_ARG(int64_t, global_code) = 0;       // as BaseSdfNetOptions'
   TORCH_ARG(nn::SdfMlpOptions, head) = nn::SdfMlpOptions::pifu_occupancy();
   TORCH_ARG(nn::PixelQueryOptions, query) = nn::PixelQueryOptions();
 };
@@ -117,6 +124,7 @@ class OccupancyNetImpl : public PixelAlignedNetImpl {
   explicit OccupancyNetImpl(const OccupancyNetOptions& options = {});
   OccupancyNetOptions options;
   nn::HGFilter backbone{nullptr};
+  std::vector<nn::GlobalCode> global_code;
 
  protected:
   std::vector<at::Tensor> encode(const at::Tensor& images) override;

@@ -121,6 +121,14 @@ TEST(Configs, BaseBlendAndBlurReachTheBaseAndOccupancyNets) {
   const ModelConfig blur = model_config_from(load_config(demo, {"model.base.feature_blur=1"}, rafare_schema()));
   EXPECT_EQ(blur.base.feature_blur(), 1);
   EXPECT_EQ(blur.occupancy.feature_blur(), 1);
+  // model.base.global_code widens the base and occupancy heads by its channels.
+  EXPECT_EQ(features.base.global_code(), 0);
+  const ModelConfig coded = model_config_from(load_config(demo, {"model.base.global_code=16"}, rafare_schema()));
+  EXPECT_EQ(coded.base.global_code(), 16);
+  EXPECT_EQ(coded.occupancy.global_code(), 16);
+  EXPECT_EQ(coded.base.head().filter_channels().front(), features.base.head().filter_channels().front() + 16);
+  EXPECT_EQ(coded.occupancy.head().filter_channels().front(), features.base.head().filter_channels().front() + 16);
+  EXPECT_EQ(coded.fine.head().filter_channels(), features.fine.head().filter_channels());
   const Config bicubic =
       load_config(demo, {"model.base.blend=predictions", "model.interpolation=bicubic"}, rafare_schema());
   rafare::testing::expect_mentions(rafare::testing::error_of([&] { model_config_from(bicubic); }),

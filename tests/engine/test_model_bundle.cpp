@@ -218,6 +218,26 @@ TEST(ModelBundle, ExportSkipsReleasedFileWhenTheNetworkCannotBeBuilt) {
   };
   r = rafare::export_bundle(defaults, dir.path("bundle_c"), o);
   EXPECT_FALSE(r.modules[0].released_file.empty()) << r.modules[0].released_note;
+
+  // A global code has no released counterpart: the bundle keeps base.pth and says why there is no released file.
+  const auto coded = [] {
+    return rm::BaseSdfNet(rm::BaseSdfNetOptions()
+                              .backbone(rn::HGFilterOptions().num_stacks(1).hg_depth(1).stem_channels(8)
+                                            .mid_channels(16).features(16).hourglass_dim(16).norm_groups(4))
+                              .head(rn::SdfMlpOptions().filter_channels({21, 16, 8, 8, 8, 1}))
+                              .global_code(4));
+  };
+  rm::BaseSdfNet with_code = coded();
+  const std::string coded_ckpt = save_checkpoint(dir.path("d"), rafare::Config::defaults(rafare::rafare_schema()).to_yaml(),
+                                                 {{"base", with_code.get()}});
+  o.factory = [&](const std::string& name, const rafare::Config&) -> std::shared_ptr<torch::nn::Module> {
+    return name == "base" ? coded().ptr() : nullptr;
+  };
+  r = rafare::export_bundle(coded_ckpt, dir.path("bundle_d"), o);
+  EXPECT_TRUE(r.modules[0].released_file.empty());
+  expect_mentions(r.modules[0].released_note, {"model.base.global_code", "released"});
+  EXPECT_TRUE(fs::exists(dir.path("bundle_d/base.pth")));
+  EXPECT_FALSE(fs::exists(dir.path("bundle_d/base.released.pth")));
 }
 
 TEST(ModelBundle, ExportErrorsNameTheFile) {

@@ -119,6 +119,46 @@ TEST(BaseSdfNet, FeatureBlurBlursTheKeptMapsOnly) {
     EXPECT_LT((blurred->features()[i] - rn::binomial_blur(plain->features()[i], 1)).abs().max().item<float>(), 1e-6f);
 }
 
+// model.base.global_code: the kept maps are the backbone's with the code's
+// channels appended, constant over each map; the backbone and head keep
+// their keys and the code adds global_code.<stack>.fc.*; the head must read
+// the wider rows, and every parameter (the code's too) gets a gradient.
+TEST(BaseSdfNet, GlobalCodeAppendsOnePerStackAndItsKeys) {
+  const rn::SdfMlpOptions wide = rn::SdfMlpOptions().filter_channels({41, 64, 32, 16, 8, 1});
+  rm::BaseSdfNet plain = small_base();
+  rm::BaseSdfNet coded(rm::BaseSdfNetOptions().backbone(small_hg()).head(wide).global_code(8));
+  rn::init_weights(*plain, 9);
+  rn::init_weights(*coded, 9);
+  std::set<std::string> extra;
+  for (const auto& p : coded->named_parameters())
+    if (p.key().rfind("global_code.", 0) == 0) extra.insert(p.key());
+  EXPECT_EQ(extra, (std::set<std::string>{"global_code.0.fc.weight", "global_code.0.fc.bias",
+                                          "global_code.1.fc.weight", "global_code.1.fc.bias"}));
+  {
+    torch::NoGradGuard no_grad;
+    for (const auto& p : plain->named_parameters())
+      if (p.key().rfind("backbone.", 0) == 0) coded->named_parameters()[p.key()].copy_(p.value());
+    const at::Tensor img = at::randn({2, 4, 64, 64});
+    plain->filter(img);
+    coded->filter(img);
+    ASSERT_EQ(coded->features().size(), 2u);
+    for (size_t i = 0; i < 2; ++i) {
+      const at::Tensor f = coded->features()[i];
+      ASSERT_EQ(f.sizes(), (std::vector<int64_t>{2, 40, 16, 16}));
+      EXPECT_TRUE(at::equal(f.narrow(1, 0, 32), plain->features()[i]));
+      const at::Tensor code = f.narrow(1, 32, 8);
+      EXPECT_TRUE(at::equal(code, code.narrow(2, 0, 1).narrow(3, 0, 1).expand_as(code)));
+      EXPECT_TRUE(at::equal(code.select(3, 0).select(2, 0), coded->global_code[i]->code(plain->features()[i])));
+    }
+  }
+  coded->train();
+  const at::Tensor points = inside_points(2, 200);
+  expect_all_gradients(*coded, coded->forward(at::randn({2, 4, 64, 64}), points, plain_calib(2)),
+                       at::randn({2, 200}) * 0.1);
+  expect_mentions(error_of([&] { rm::BaseSdfNet(rm::BaseSdfNetOptions().backbone(small_hg()).head(kSmallHead).global_code(8)); }),
+                  {"filter_channels[0]", "41", "33"});
+}
+
 TEST(FineSdfNet, OnePredictionAndShallowFeatures) {
   rm::FineSdfNet net = small_fine();
   const auto preds = net->forward(at::randn({1, 4, 64, 64}), inside_points(1, 50), plain_calib(1));
