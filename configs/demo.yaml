@@ -20,6 +20,11 @@ model:
     mid_channels: 64
     features: 64
     mlp: [128, 96, 64, 32]
+    # 32 numbers per image appended to every feature cell (not in the paper):
+    # the hidden half at 60-90 degrees needs what the whole image says; over
+    # two training seeds x three datasets that bin fell 1.7-6.1% and f_base's
+    # CD 1.0-2.5% (experiments/ablation/diagnostics.md)
+    global_code: 32
   normals:
     # L1 alone, no discriminators (see train.normals)
     gan: false

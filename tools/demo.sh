@@ -57,7 +57,7 @@ awk -F, 'NR > 1 { cd[$1] = $(NF - 3); mne[$1] = $(NF - 2) } END {
   if (m == "-" || b == "-") { print "demo: a row has no successful image"; exit }
   printf "demo: by level, CD / MNE: f_base %s mm / %s rad, + f_fine %s / %s, + f_norm %s / %s\n",
          cd["rafare f_base"], mne["rafare f_base"], cd["rafare f_base + f_fine"], mne["rafare f_base + f_fine"], m, mne["rafare"]
-  printf "demo: CD %s mm against the mean-shape baseline'"'"'s %s mm (%.2fx): %s\n", m, b, m / b,
+  printf "demo: CD %s mm against the mean-shape baseline'"'"'s %s mm (%.3fx): %s\n", m, b, m / b,
          (m + 0 < b + 0) ? "the model beats pose alone" : "the model does NOT beat pose alone"
 }' "$run/eval/summary.csv"
 echo "demo: evaluation in $run/eval (results.csv, summary.md/.tex, heatmaps/, renders/)"
