@@ -202,8 +202,9 @@ int main(int argc, char** argv) {
     if (!load_from.empty()) {
       // The loaded modules of stages switched off go along, frozen, into this
       // run's checkpoints and export (fine-tuning one stage keeps the others).
-      const auto carried = trainer.carry_modules(rafare::checkpoint_module_names(load_from));
-      const auto report = rafare::load_weights_only(load_from, trainer.checkpoint_modules());
+      const rafare::CheckpointFile file(rafare::resolve_checkpoint_path(load_from));  // read once
+      const auto carried = trainer.carry_modules(file.module_names());
+      const auto report = file.load_weights_only(trainer.checkpoint_modules());
       if (writer && !carried.empty()) {
         std::string list;
         for (const auto& n : carried) list += (list.empty() ? "" : ", ") + n;

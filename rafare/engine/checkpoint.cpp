@@ -8,6 +8,7 @@
 #include <torch/serialize.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
@@ -55,6 +56,8 @@ std::vector<std::pair<std::string, at::Tensor>> state_entries(const torch::nn::M
 
 // --- reading ---------------------------------------------------------------
 
+std::atomic<int64_t> files_read_count{0};
+
 struct FileReader {
   std::string path;
   GenericDict root = new_dict();
@@ -64,6 +67,7 @@ struct FileReader {
     // Streamed (pickle_file.h): a 4.6 GB checkpoint costs its tensors, not
     // three copies of its bytes.
     c10::IValue v;
+    files_read_count.fetch_add(1, std::memory_order_relaxed);
     try {
       v = read_pickle_file(path);
     } catch (const Error& e) {
@@ -364,9 +368,52 @@ std::string CheckpointManager::resolve(const std::string& path) const {
   return *l;
 }
 
+struct CheckpointFile::Impl {
+  explicit Impl(const std::string& path) : reader(path) {}
+  FileReader reader;
+};
+
+CheckpointFile::CheckpointFile(const std::string& path) : impl_(std::make_unique<Impl>(path)) {}
+CheckpointFile::~CheckpointFile() = default;
+CheckpointFile::CheckpointFile(CheckpointFile&&) noexcept = default;
+CheckpointFile& CheckpointFile::operator=(CheckpointFile&&) noexcept = default;
+
+const std::string& CheckpointFile::path() const { return impl_->reader.path; }
+CheckpointState CheckpointFile::state() const { return impl_->reader.state(); }
+int64_t CheckpointFile::files_read() { return files_read_count.load(std::memory_order_relaxed); }
+
+std::vector<std::string> CheckpointFile::module_names() const {
+  std::vector<std::string> names;
+  for (const auto& e : impl_->reader.dict("modules")) names.push_back(e.key().toStringRef());
+  return names;
+}
+
+std::vector<std::pair<std::string, at::Tensor>> CheckpointFile::module_state(const std::string& name) const {
+  const std::string& path = impl_->reader.path;
+  const GenericDict modules = impl_->reader.dict("modules");
+  auto it = modules.find(name);
+  if (it == modules.end()) throw Error("checkpoint '" + path + "' has no module '" + name + "'");
+  if (!it->value().isGenericDict()) throw Error("checkpoint '" + path + "': module '" + name + "' is not a dict");
+  std::vector<std::pair<std::string, at::Tensor>> out;
+  for (const auto& e : it->value().toGenericDict()) {
+    if (!e.key().isString()) throw Error("checkpoint '" + path + "': module '" + name + "' has a key that is not a string");
+    if (!e.value().isTensor())
+      throw Error("checkpoint '" + path + "': '" + name + "." + e.key().toStringRef() + "' is not a tensor (" +
+                  e.value().tagKind() + ")");
+    out.emplace_back(e.key().toStringRef(), e.value().toTensor());
+  }
+  return out;
+}
+
 std::string CheckpointManager::load(const std::string& path_or_last, Checkpoint& target) const {
-  const std::string path = resolve(path_or_last);
-  FileReader r(path);
+  CheckpointFile file(resolve(path_or_last));
+  load(file, target);
+  return file.path();
+}
+
+void CheckpointManager::load(CheckpointFile& file, Checkpoint& target) const {
+  const FileReader& r = file.impl_->reader;
+  const std::string& path = r.path;
   CheckpointState state = r.state();
 
   GenericDict modules = r.dict("modules");
@@ -413,23 +460,24 @@ std::string CheckpointManager::load(const std::string& path_or_last, Checkpoint&
     (void)optimizers.erase(name);
   }
   target.state = std::move(state);
-  return path;
 }
 
-CheckpointState read_checkpoint_state(const std::string& path) { return FileReader(path).state(); }
+CheckpointState read_checkpoint_state(const std::string& path) { return CheckpointFile(path).state(); }
 
 std::vector<std::string> checkpoint_module_names(const std::string& path) {
-  FileReader r(resolve_checkpoint_path(path));
-  std::vector<std::string> names;
-  for (const auto& e : r.dict("modules")) names.push_back(e.key().toStringRef());
+  std::vector<std::string> names = CheckpointFile(resolve_checkpoint_path(path)).module_names();
   std::sort(names.begin(), names.end());
   return names;
 }
 
 WeightsLoadReport load_weights_only(const std::string& path,
                                     const std::map<std::string, torch::nn::Module*>& targets) {
-  FileReader r(resolve_checkpoint_path(path));
-  const GenericDict modules = r.dict("modules");
+  return CheckpointFile(resolve_checkpoint_path(path)).load_weights_only(targets);
+}
+
+WeightsLoadReport CheckpointFile::load_weights_only(const std::map<std::string, torch::nn::Module*>& targets) const {
+  const std::string& path = impl_->reader.path;
+  const GenericDict modules = impl_->reader.dict("modules");
   WeightsLoadReport report;
   for (bool copy : {false, true}) {  // check every shape before changing anything
     report = {};

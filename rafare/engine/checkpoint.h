@@ -24,8 +24,10 @@
 #include <cstdint>
 #include <functional>
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <variant>
 #include <vector>
 
@@ -94,6 +96,42 @@ struct WeightsLoadReport {
   std::vector<std::string> loaded;
 };
 
+// One checkpoint file, read once: its state, its modules' names and weights,
+// and (CheckpointManager::load) everything a resume needs. Reading a 4.5 GB
+// normals-stage checkpoint takes its size in memory and many seconds, so a
+// command that needs several of these opens the file once. `path` is a file
+// (resolve_checkpoint_path turns what a user names into one). Throws
+// rafare::Error naming the file when it does not exist, is corrupt or
+// truncated, is not a rafare checkpoint or has another format version.
+class CheckpointFile {
+ public:
+  explicit CheckpointFile(const std::string& path);
+  ~CheckpointFile();
+  CheckpointFile(CheckpointFile&&) noexcept;
+  CheckpointFile& operator=(CheckpointFile&&) noexcept;
+
+  const std::string& path() const;
+  // The plain-data part (an error naming the file and the key when malformed).
+  CheckpointState state() const;
+  // The modules' names, in the file's order.
+  std::vector<std::string> module_names() const;
+  // One module's state dict, keys and tensors in the file's order; an error
+  // naming the file and the module when it is absent or not a dict of tensors.
+  std::vector<std::pair<std::string, at::Tensor>> module_state(const std::string& name) const;
+  // load_weights_only (below) from this file.
+  WeightsLoadReport load_weights_only(const std::map<std::string, torch::nn::Module*>& modules) const;
+
+  // Checkpoint files this process has read so far (each CheckpointFile
+  // constructed reads its file once): tests check that a command reads its
+  // checkpoint once.
+  static int64_t files_read();
+
+ private:
+  friend class CheckpointManager;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
 class CheckpointManager {
  public:
   // `dir` is created on the first save. keep_last >= 1 newest checkpoint
@@ -111,6 +149,11 @@ class CheckpointManager {
   // unexpected key or a shape mismatch is an error naming it). `path` is a
   // file, or "last" / "" for the file `last` names. Returns the file read.
   std::string load(const std::string& path, Checkpoint& target) const;
+  // The same from a file already open. Each module's and optimizer's tensors
+  // are released from `file` once they are in place (the peak stays near one
+  // copy of the checkpoint on top of the model), so `file` holds no weights
+  // afterwards: read anything else from it before.
+  void load(CheckpointFile& file, Checkpoint& target) const;
 
   // The file `last` names, or nullopt if there is no `last` yet. Throws if
   // `last` names a file that does not exist.

@@ -36,7 +36,6 @@ namespace fs = std::filesystem;
 namespace rafare {
 namespace {
 
-using GenericDict = c10::impl::GenericDict;
 using Entries = std::vector<std::pair<std::string, at::Tensor>>;
 
 std::string shape_text(at::IntArrayRef s) {
@@ -64,17 +63,6 @@ void write_state_dict(const std::string& path, const Entries& entries) {
   c10::Dict<std::string, at::Tensor> d;
   for (const auto& [k, t] : entries) d.insert(k, t.detach().to(at::kCPU).contiguous());
   write_pickle_file(path, c10::IValue(d));  // streamed: no copy of the file's bytes in memory
-}
-
-Entries entries_of(const GenericDict& d, const std::string& where) {
-  Entries out;
-  for (const auto& e : d) {
-    if (!e.key().isString()) throw Error(where + " has a key that is not a string");
-    if (!e.value().isTensor())
-      throw Error(where + ": '" + e.key().toStringRef() + "' is not a tensor (" + e.value().tagKind() + ")");
-    out.emplace_back(e.key().toStringRef(), e.value().toTensor());
-  }
-  return out;
 }
 
 const std::set<std::string> kSdfModules{"base", "fine"};
@@ -136,18 +124,9 @@ Config config_from_yaml_text(const std::string& yaml, const std::string& what) {
 // --- export ------------------------------------------------------------------
 
 ExportReport export_bundle(const std::string& checkpoint, const std::string& out_dir, const ExportOptions& options) {
-  const CheckpointState state = read_checkpoint_state(checkpoint);  // checks the file, naming it
-  GenericDict modules(c10::StringType::get(), c10::AnyType::get());
-  try {
-    const c10::IValue root = read_pickle_file(checkpoint);
-    const GenericDict d = root.toGenericDict();
-    auto it = d.find("modules");
-    if (it == d.end() || !it->value().isGenericDict())
-      throw Error("checkpoint '" + checkpoint + "' has no 'modules' dict");
-    modules = it->value().toGenericDict();
-  } catch (const c10::Error& e) {
-    throw Error("checkpoint '" + checkpoint + "' cannot be read: " + first_line(e.what()));
-  }
+  const CheckpointFile file(checkpoint);  // read once; checks the file, naming it
+  const CheckpointState state = file.state();
+  const std::vector<std::string> module_names = file.module_names();
 
   const ModuleFactory factory = options.factory ? options.factory : ModuleFactory(default_module_factory);
   std::optional<Config> config;
@@ -179,16 +158,12 @@ ExportReport export_bundle(const std::string& checkpoint, const std::string& out
   ExportReport report;
   try {
     nlohmann::json jmodules = nlohmann::json::array();
-    for (const auto& e : modules) {
-      const std::string name = e.key().toStringRef();
+    for (const std::string& name : module_names) {
       if (starts_with(name, "disc_")) {
         report.skipped.push_back(name);
         continue;
       }
-      if (!e.value().isGenericDict())
-        throw Error("checkpoint '" + checkpoint + "': module '" + name + "' is not a dict");
-      const Entries saved =
-          entries_of(e.value().toGenericDict(), "checkpoint '" + checkpoint + "', module '" + name + "'");
+      const Entries saved = file.module_state(name);
       ExportedModule m;
       m.name = name;
       m.file = (fs::path(out_dir) / (name + ".pth")).string();

@@ -298,8 +298,8 @@ std::vector<std::string> RafareTrainer::carry_modules(const std::vector<std::str
   return carried;
 }
 
-void RafareTrainer::prepare_resume(const std::string& checkpoint_path) {
-  carry_modules(checkpoint_module_names(checkpoint_path));
+void RafareTrainer::prepare_resume(const CheckpointFile& checkpoint) {
+  carry_modules(checkpoint.module_names());
 }
 
 models::PixelAlignedNetImpl* RafareTrainer::base_net() {

@@ -85,7 +85,7 @@ class RafareTrainer : public TrainerBase {
   // Returns the names built (none for modules already there).
   std::vector<std::string> carry_modules(const std::vector<std::string>& names);
   // A resumed run carries what its checkpoint holds (carry_modules).
-  void prepare_resume(const std::string& checkpoint_path) override;
+  void prepare_resume(const CheckpointFile& checkpoint) override;
 
   // The memory of each stage from the current one on, beyond what the process
   // holds now: per stage a forward and backward pass of one and of two of its

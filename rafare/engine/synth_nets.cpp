@@ -381,12 +381,13 @@ SynthNet SynthNet::load(const std::string& given, const std::string& device) {
     throw Error(given + ": checkpoint not found");
   }
   if (!fs::is_regular_file(path)) throw Error(path + ": checkpoint not found");
-  const CheckpointState state = read_checkpoint_state(path);
+  const CheckpointFile file(path);  // read once for the config and the weights
+  const CheckpointState state = file.state();
   SynthNet s;
   s.impl_->o = synth_net_options_from_yaml(state.config_yaml, path);
   s.impl_->device = device_of(device);
   s.impl_->net = make_synth_net(s.impl_->o);
-  const WeightsLoadReport r = load_weights_only(path, {{kModule, s.impl_->net.get()}});
+  const WeightsLoadReport r = file.load_weights_only({{kModule, s.impl_->net.get()}});
   if (!r.missing.empty()) throw Error(path + ": the checkpoint lacks " + std::to_string(r.missing.size()) + " weights of the " +
                                       to_string(s.impl_->o.task) + " network, e.g. " + r.missing.front());
   s.impl_->net->to(s.impl_->device);

@@ -115,7 +115,8 @@ std::string TrainerBase::save_checkpoint() { return checkpoints_.save(make_check
 std::string TrainerBase::resume(const std::string& path_or_last) {
   if (stages_.empty()) throw Error("resume: the trainer has no stages");
   const std::string path = checkpoints_.resolve(path_or_last);
-  const CheckpointState peek = read_checkpoint_state(path);
+  CheckpointFile file(path);  // read once for everything below
+  const CheckpointState peek = file.state();
   if (peek.stage_index < 0 || peek.stage_index >= static_cast<int64_t>(stages_.size()) ||
       stages_[static_cast<size_t>(peek.stage_index)].name != peek.stage)
     throw Error("checkpoint '" + path + "' is of stage '" + peek.stage + "' (index " +
@@ -124,7 +125,7 @@ std::string TrainerBase::resume(const std::string& path_or_last) {
   if (peek.stage_iteration > st.max_iters)
     throw Error("checkpoint '" + path + "' is at iteration " + std::to_string(peek.stage_iteration) + " of stage '" +
                 st.name + "', which has only " + std::to_string(st.max_iters));
-  prepare_resume(path);
+  prepare_resume(file);
   Checkpoint target;
   target.modules = checkpoint_modules();
   for (auto& o : st.optimizers) {
@@ -134,7 +135,7 @@ std::string TrainerBase::resume(const std::string& path_or_last) {
     if (it == peek.schedules.end()) throw Error("checkpoint '" + path + "' has no LR schedule of optimizer '" + key + "'");
     o.schedule.check_state(it->second, "checkpoint '" + path + "', optimizer '" + key + "'");
   }
-  checkpoints_.load(path, target);
+  checkpoints_.load(file, target);
   const CheckpointState& s = target.state;
   restore_torch_rng(s.rng);
   finished_ = false;

@@ -186,10 +186,12 @@ class TrainerBase {
   // example to copy weights from an earlier stage or freeze them; see
   // stage_resumed()).
   virtual void begin_stage() {}
-  // Called by resume() with the checkpoint's path before its modules are
+  // Called by resume() with the checkpoint, open, before its modules are
   // read, so that a subclass can build the modules the checkpoint holds that
-  // its stages do not train (RafareTrainer::carry_modules).
-  virtual void prepare_resume(const std::string& checkpoint_path) {}
+  // its stages do not train (RafareTrainer::carry_modules). The file is read
+  // once for the whole resume: read what is needed from `checkpoint`, do not
+  // open its path again.
+  virtual void prepare_resume(const CheckpointFile& checkpoint) {}
   // Extra state: a subclass's own generator (state.rng.mt19937_64), metadata,
   // and the data loader's position (state.data is prefilled from the
   // counters: epoch = completed stage iterations / iters_per_epoch,

@@ -299,6 +299,64 @@ TEST_F(CheckpointTest, CorruptTruncatedOrForeignFilesAreErrorsNamingTheFile) {
   expect_mentions(error_of([&] { mgr.last(); }), {"last", fs::path(path).filename().string()});
 }
 
+// A resume needs the state, the module names and every tensor: one
+// CheckpointFile reads the file once for all of them, and what it gives is
+// what the file-path functions give.
+TEST_F(CheckpointTest, OneFileReadGivesStateModuleNamesWeightsAndAStrictLoad) {
+  torch::manual_seed(4);
+  ToyMlp model(6), head(3);
+  torch::optim::Adam opt(model->parameters(), torch::optim::AdamOptions(1e-3));
+  std::mt19937_64 rng = make_rng({5});
+  step(model, opt, rng);
+  CheckpointManager mgr(tmp_.path("once"));
+  Checkpoint ck;
+  ck.state = state_at(7, "fine");
+  ck.state.config_yaml = "b: 2\n";
+  ck.modules = {{"model", model.get()}, {"head", head.get()}};
+  ck.optimizers = {{"fine.opt", &opt}};
+  const std::string path = mgr.save(ck);
+
+  const int64_t before = CheckpointFile::files_read();
+  CheckpointFile file(path);
+  EXPECT_EQ(file.path(), path);
+  const CheckpointState s = file.state();
+  EXPECT_EQ(s.stage, "fine");
+  EXPECT_EQ(s.iteration, 7);
+  EXPECT_EQ(s.config_yaml, "b: 2\n");
+  std::vector<std::string> modules = file.module_names();
+  std::sort(modules.begin(), modules.end());
+  EXPECT_EQ(modules, (std::vector<std::string>{"head", "model"}));
+  const auto saved = file.module_state("model");
+  const auto params = model->named_parameters();
+  ASSERT_EQ(saved.size(), params.size());
+  for (size_t i = 0; i < saved.size(); ++i) {
+    EXPECT_EQ(saved[i].first, params[i].key());
+    EXPECT_TRUE(torch::equal(saved[i].second, params[i].value()));
+  }
+  expect_mentions(error_of([&] { file.module_state("tail"); }), {path, "tail"});
+
+  torch::manual_seed(99);
+  ToyMlp loose(6);
+  const WeightsLoadReport w = file.load_weights_only({{"model", loose.get()}});
+  EXPECT_TRUE(w.missing.empty());
+  EXPECT_EQ(w.unexpected.size(), 6u);  // head's three linears
+  EXPECT_TRUE(torch::equal(loose->fc1->weight, model->fc1->weight));
+
+  ToyMlp fresh(6), fresh_head(3);
+  torch::optim::Adam fresh_opt(fresh->parameters(), torch::optim::AdamOptions(1e-3));
+  Checkpoint target;
+  target.modules = {{"model", fresh.get()}, {"head", fresh_head.get()}};
+  target.optimizers = {{"fine.opt", &fresh_opt}};
+  mgr.load(file, target);
+  EXPECT_EQ(target.state.iteration, 7);
+  EXPECT_TRUE(torch::equal(fresh->fc2->weight, model->fc2->weight));
+  EXPECT_TRUE(torch::equal(fresh_head->fc1->weight, head->fc1->weight));
+  EXPECT_EQ(CheckpointFile::files_read() - before, 1);
+
+  EXPECT_EQ(checkpoint_module_names(path), (std::vector<std::string>{"head", "model"}));
+  EXPECT_EQ(CheckpointFile::files_read() - before, 2);
+}
+
 TEST_F(CheckpointTest, PythonTorchLoadReadsTheFile) {
   if (!fs::exists("/usr/bin/python3")) GTEST_SKIP() << "no /usr/bin/python3";
   if (std::system("/usr/bin/python3 -c 'import torch' >/dev/null 2>&1") != 0) GTEST_SKIP() << "no python3-torch";

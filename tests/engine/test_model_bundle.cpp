@@ -152,7 +152,9 @@ TEST(ModelBundle, ExportWritesTorchLoadableStateDicts) {
                                            {{"base", base.get()}, {"normal_front", normal.get()}, {"disc_front", disc.get()}});
 
   const std::string out = dir.path("bundle");
+  const int64_t reads = rafare::CheckpointFile::files_read();
   const rafare::ExportReport r = rafare::export_bundle(ckpt, out);
+  EXPECT_EQ(rafare::CheckpointFile::files_read() - reads, 1);  // the state and every module from one read
   ASSERT_EQ(r.modules.size(), 2u);
   EXPECT_EQ(r.skipped, std::vector<std::string>{"disc_front"});
   EXPECT_EQ(r.modules[0].name, "base");

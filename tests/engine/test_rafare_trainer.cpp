@@ -120,7 +120,9 @@ TEST(RafareTrainer, AKilledRunResumesBitForBit) {
   RafareTrainer t(quick(work.path("b"), o), quiet());
   auto rec = std::make_shared<LossRecorder>();
   t.register_hook(rec);
+  const int64_t reads = CheckpointFile::files_read();
   const std::string from = t.resume("last");
+  EXPECT_EQ(CheckpointFile::files_read() - reads, 1);  // the carried modules' names too, from the same read
   EXPECT_NE(from.find("0000000010"), std::string::npos) << from;
   t.train();
   ASSERT_EQ(rec->losses.size(), 4u);

@@ -129,7 +129,9 @@ TEST(SynthNets, ParsingAndInpaintingTrain) {
     t.train();
     EXPECT_LT(mean_of(rec->steps, rec->steps.size() - 10, rec->steps.size(), "loss"), 0.7 * mean_of(rec->steps, 0, 10, "loss"))
         << to_string(task);
+    const int64_t reads = rafare::CheckpointFile::files_read();
     const SynthNet net = SynthNet::load(work.path("run/checkpoints/last"));
+    EXPECT_EQ(rafare::CheckpointFile::files_read() - reads, 1);  // config and weights from one read
     EXPECT_EQ(net.task(), task);
     const cv::Mat image = cv::imread(dataset_root() + "/samples/000002/image.png");
     if (task == SynthTask::kParsing) {

@@ -68,7 +68,9 @@ TEST_F(TrainLoop, KillAndResumeRepeatsTheUninterruptedLossesExactly) {
   o.kill_at = 0;
   ToyRun second;
   ToyTrainer t(o, &second);
+  const int64_t reads = rafare::CheckpointFile::files_read();
   const std::string path = t.resume("last");
+  EXPECT_EQ(rafare::CheckpointFile::files_read() - reads, 1);  // state, checks and weights from one read
   EXPECT_EQ(fs::path(path).filename(), "ckpt_0000000020_tune.pt");
   EXPECT_EQ(t.iter(), 20);
   EXPECT_EQ(t.stage_index(), 1);
