@@ -84,10 +84,12 @@ TEST(Configs, EmbeddedAblationsHoldTheSameDifferenceFromQuick) {
   EXPECT_EQ(resolve_work_dir(load("ablations/embedded/base.yaml")), "experiments/ablations/embedded/base");
 }
 
-// The demo's config is quick.yaml with a wider f_base trained longer, nothing else.
-TEST(Configs, DemoIsQuickWithADeeperWiderLongerTruncatedBaseAndTheResidualCarving) {
+// The demo's config is quick.yaml with a wider f_base with a global code,
+// trained longer, nothing else.
+TEST(Configs, DemoIsQuickWithADeeperWiderCodedLongerTruncatedBaseAndTheResidualCarving) {
   EXPECT_EQ(differing_keys(load("demo.yaml"), load("quick.yaml")),
             (std::set<std::string>{"data.cache_mb", "model.base.hg_depth", "model.base.input_downsample",
+                                   "model.base.global_code",
                                    "model.base.down", "model.base.stem_channels", "model.base.mid_channels",
                                    "model.base.features", "model.base.mlp", "train.base.max_iters", "train.base.loss",
                                    "train.base.truncation", "train.base.face_columns", "train.base.uniform_fraction",
@@ -121,14 +123,18 @@ TEST(Configs, BaseBlendAndBlurReachTheBaseAndOccupancyNets) {
   const ModelConfig blur = model_config_from(load_config(demo, {"model.base.feature_blur=1"}, rafare_schema()));
   EXPECT_EQ(blur.base.feature_blur(), 1);
   EXPECT_EQ(blur.occupancy.feature_blur(), 1);
-  // model.base.global_code widens the base and occupancy heads by its channels.
-  EXPECT_EQ(features.base.global_code(), 0);
+  // model.base.global_code widens the base and occupancy heads by its
+  // channels (the demo's 32, or 16, against none).
+  const ModelConfig plain = model_config_from(load_config(demo, {"model.base.global_code=0"}, rafare_schema()));
+  EXPECT_EQ(plain.base.global_code(), 0);
+  EXPECT_EQ(features.base.global_code(), 32);
+  EXPECT_EQ(features.base.head().filter_channels().front(), plain.base.head().filter_channels().front() + 32);
   const ModelConfig coded = model_config_from(load_config(demo, {"model.base.global_code=16"}, rafare_schema()));
   EXPECT_EQ(coded.base.global_code(), 16);
   EXPECT_EQ(coded.occupancy.global_code(), 16);
-  EXPECT_EQ(coded.base.head().filter_channels().front(), features.base.head().filter_channels().front() + 16);
-  EXPECT_EQ(coded.occupancy.head().filter_channels().front(), features.base.head().filter_channels().front() + 16);
-  EXPECT_EQ(coded.fine.head().filter_channels(), features.fine.head().filter_channels());
+  EXPECT_EQ(coded.base.head().filter_channels().front(), plain.base.head().filter_channels().front() + 16);
+  EXPECT_EQ(coded.occupancy.head().filter_channels().front(), plain.base.head().filter_channels().front() + 16);
+  EXPECT_EQ(coded.fine.head().filter_channels(), plain.fine.head().filter_channels());
   const Config bicubic =
       load_config(demo, {"model.base.blend=predictions", "model.interpolation=bicubic"}, rafare_schema());
   rafare::testing::expect_mentions(rafare::testing::error_of([&] { model_config_from(bicubic); }),
