@@ -158,7 +158,7 @@ int run_evaluate(int argc, char** argv) {
   int report_3d = 50;
   std::string three_js = "/usr/share/javascript/three";
   bool no_baseline = false, no_heatmaps = false, no_renders = false, dense = false, no_fine = false,
-       no_normals = false, gt_normals = false, stages = false;
+       no_normals = false, gt_normals = false, stages = false, flip_average = false;
   int resolution = 256, limit = 0, cube_input = 512;
   double heat_max = 5;
   app.add_option("--dataset", dataset, "a dataset in the layout of datasets/README.md");
@@ -190,6 +190,9 @@ int run_evaluate(int argc, char** argv) {
   app.add_flag("--dense", dense, "--model: dense grid evaluation instead of coarse to fine");
   app.add_flag("--no-fine", no_fine, "--model: skip f_fine");
   app.add_flag("--no-normals", no_normals, "--model: skip the normal carving");
+  app.add_flag("--flip-average", flip_average,
+               "--model: also read each image mirrored left to right and average each level with it mirrored back "
+               "(test-time augmentation, not in the paper; twice the time)");
   app.add_flag("--gt-normals", gt_normals,
                "--model: carve with each sample's ground-truth normal maps instead of the normal nets' (the ceiling "
                "of f_norm; the bundle needs no normal nets)");
@@ -270,6 +273,7 @@ int run_evaluate(int argc, char** argv) {
     o.coarse_to_fine = !dense;
     o.use_fine = !no_fine;
     o.use_normals = !no_normals;
+    o.flip_average = flip_average;
     o.stage_meshes = base_row[m] >= 0;
     const std::string& method = methods[model_row[m]];
     const std::string& pred_dir = dirs[model_row[m]];

@@ -177,6 +177,9 @@ int run_reconstruct(int argc, char** argv) {
   app.add_flag("--dense", dense, "evaluate all R^3 nodes (the released code) instead of coarse to fine");
   app.add_flag("--no-fine", no_fine, "skip f_fine (and the box filter): the f_base ablation row");
   app.add_flag("--no-normals", no_normals, "skip the normal carving");
+  app.add_flag("--flip-average", o.flip_average,
+               "also read the image mirrored left to right and average each level with it mirrored back (test-time "
+               "augmentation, not in the paper; twice the time)");
   app.add_option("--coarse-step", o.coarse_step, "first node spacing of coarse to fine, in voxels")->capture_default_str();
   app.add_option("--chunk", o.chunk, "points per network query")->capture_default_str();
   app.add_option("--device", device, "cpu, cuda or cuda:N")->capture_default_str();

@@ -11,6 +11,7 @@
 #include <cmath>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <set>
 
 #include "rafare/core/config.h"
@@ -230,6 +231,23 @@ Reconstruction Reconstructor::reconstruct(const cv::Mat& image, const cv::Mat& p
   // 1. Encoders.
   auto t = Clock::now();
   const at::Tensor input = network_input(image, parsing).to(m.device);
+  // flip_average: the mirrored image's feature maps, mirrored back, so that
+  // reading them at (u, v) reads the mirrored image's at (-u, v).
+  at::Tensor base_mirror, fine_mirror;
+  if (o.flip_average) {
+    cv::Mat image_m, parsing_m;
+    cv::flip(image, image_m, 1);
+    cv::flip(parsing, parsing_m, 1);
+    for (auto it = parsing_m.begin<uint8_t>(); it != parsing_m.end<uint8_t>(); ++it)
+      *it = static_cast<uint8_t>(flip_label(*it));
+    const at::Tensor input_m = network_input(image_m, parsing_m).to(m.device);
+    m.base->filter(input_m);
+    base_mirror = m.base->features().back().flip({3}).contiguous();
+    if (out.used_fine) {
+      m.fine->filter(input_m);
+      fine_mirror = m.fine->features().back().flip({3}).contiguous();
+    }
+  }
   m.base->filter(input);
   if (out.used_fine) m.fine->filter(input);
   at::Tensor normal_front, normal_back, normal_mask;
@@ -251,6 +269,17 @@ Reconstruction Reconstructor::reconstruct(const cv::Mat& image, const cv::Mat& p
     }
     normal_front = m.normal_front->forward(rgb.to(m.device)).to(at::kCPU);
     normal_back = m.normal_back->forward(rgb.to(m.device)).to(at::kCPU);
+    if (o.flip_average) {
+      // The mirrored image's maps mirrored back (n_x negated), averaged, renormalized.
+      const at::Tensor rgb_m = rgb.flip({3}).to(m.device);
+      const at::Tensor sign = at::tensor({-1.f, 1.f, 1.f}).view({1, 3, 1, 1});
+      auto averaged = [&](const at::Tensor& own, const at::Tensor& mirrored) {
+        const at::Tensor mean = (own + mirrored.to(at::kCPU).flip({3}) * sign) * 0.5;
+        return mean / at::linalg_vector_norm(mean, 2, {1}, true).clamp_min(1e-6);
+      };
+      normal_front = averaged(normal_front, m.normal_front->forward(rgb_m));
+      normal_back = averaged(normal_back, m.normal_back->forward(rgb_m));
+    }
     normal_mask = mask;
   }
   out.timing.encoders = since(t);
@@ -288,8 +317,10 @@ Reconstruction Reconstructor::reconstruct(const cv::Mat& image, const cv::Mat& p
         puv[2 * (size_t(i) * Nl + j) + 1] = -float(-1 + h * double(j));
       }
   }
-  auto net_query = [&, Nl](models::ColumnQuery& cq, bool occ) {
-    return [&cq, occ, Nl, R](const at::Tensor& p) {
+  // mirror: the same columns on the mirrored map (flip_average), the two
+  // predictions averaged.
+  auto net_query = [&, Nl](models::ColumnQuery& cq, bool occ, models::ColumnQuery* mirror = nullptr) {
+    return [&cq, occ, Nl, R, mirror](const at::Tensor& p) {
       const int64_t n = p.size(0);
       at::Tensor column = at::empty({n}, at::TensorOptions().dtype(at::kLong));
       const at::Tensor pc = p.contiguous();
@@ -299,11 +330,16 @@ Reconstruction Reconstructor::reconstruct(const cv::Mat& image, const cv::Mat& p
         const long i = std::lround((double(pp[3 * t]) + 1) * R / 2), j = std::lround((double(pp[3 * t + 1]) + 1) * R / 2);
         pcol[t] = int64_t(std::clamp(i, 0L, long(Nl - 1))) * Nl + std::clamp(j, 0L, long(Nl - 1));
       }
-      at::Tensor v = cq.query(column, pc.select(1, 2).contiguous());
+      const at::Tensor depth = pc.select(1, 2).contiguous();
+      at::Tensor v = cq.query(column, depth);
+      if (mirror) v = (v + mirror->query(column, depth)) * 0.5f;
       return occ ? 0.5f - v : v;  // occupancy: inside (> 0.5) negative, as an SDF
     };
   };
   models::ColumnQuery base_columns(*m.base, column_uv);
+  std::optional<models::ColumnQuery> base_mirror_columns;
+  if (o.flip_average) base_mirror_columns.emplace(*m.base, column_uv, base_mirror);
+  models::ColumnQuery* base_m = base_mirror_columns ? &*base_mirror_columns : nullptr;
   GridEvalOptions go;
   go.resolution = R;
   go.chunk = o.chunk;
@@ -333,18 +369,23 @@ Reconstruction Reconstructor::reconstruct(const cv::Mat& image, const cv::Mat& p
             }
   GridEvalResult base;
   if (o.coarse_to_fine && !occupancy) {
-    base = evaluate_grid_coarse_to_fine(net_query(base_columns, false), go);
+    base = evaluate_grid_coarse_to_fine(net_query(base_columns, false, base_m), go);
   } else {
     go.columns.clear();  // the released dense evaluation: every node
-    base = evaluate_grid_dense(net_query(base_columns, occupancy), go);
+    base = evaluate_grid_dense(net_query(base_columns, occupancy, base_m), go);
   }
-  out.base_queries = base.queries;
-  out.dense_queries = int64_t(R) * R * R * (out.used_fine ? 2 : 1);
+  const int64_t views = o.flip_average ? 2 : 1;
+  out.base_queries = base.queries * views;
+  out.dense_queries = int64_t(R) * R * R * (out.used_fine ? 2 : 1) * views;
   geometry::Grid fine_grid;
   if (out.used_fine) {
     // The fine residual matters only where the surface can be: the surface set.
     models::ColumnQuery fine_columns(*m.fine, column_uv);
-    fine_grid = evaluate_nodes(net_query(fine_columns, false), R, base.surface, 0.f, o.chunk, &out.fine_queries);
+    std::optional<models::ColumnQuery> fine_mirror_columns;
+    if (o.flip_average) fine_mirror_columns.emplace(*m.fine, column_uv, fine_mirror);
+    fine_grid = evaluate_nodes(net_query(fine_columns, false, fine_mirror_columns ? &*fine_mirror_columns : nullptr), R,
+                               base.surface, 0.f, o.chunk, &out.fine_queries);
+    out.fine_queries *= views;
   }
   m.base->clear_features();
   if (m.fine) m.fine->clear_features();

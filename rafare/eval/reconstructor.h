@@ -66,6 +66,16 @@ struct ReconstructOptions {
   // The base grid is exact around its own surface, so each equals what
   // --no-fine / --no-normals reconstruct.
   bool stage_meshes = false;
+  // Test-time mirror averaging (not in the paper; the nets were trained with
+  // data.augment's horizontal flips): every net also reads the image mirrored
+  // left to right (the parsing's left and right labels swapped, as the
+  // augmentation does), and each level is the mean of the two fields, the
+  // mirrored one mirrored back: f_base and f_fine (f(I)(x, y, z) + f(I')(-x,
+  // y, z)) / 2, the nets' normal maps (n(I) + m(n(I'))) / 2 renormalized, m
+  // mirroring the map and negating n_x. Given normal maps are used as given.
+  // Twice the encoders and the queries (base_queries, fine_queries and
+  // dense_queries count both).
+  bool flip_average = false;
   // Given front and back normal maps, float [1, 3, S, S] in [-1, 1] (the
   // loader's decoding, data/pair_dataset.h decode_normal_map): carved with
   // instead of the normal nets' (which the bundle then need not have), e.g.

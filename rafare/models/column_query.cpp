@@ -13,12 +13,21 @@
 
 namespace rafare::models {
 
-ColumnQuery::ColumnQuery(PixelAlignedNetImpl& net, const at::Tensor& column_uv) : net_(net) {
+ColumnQuery::ColumnQuery(PixelAlignedNetImpl& net, const at::Tensor& column_uv, const at::Tensor& feature_map)
+    : net_(net) {
   if (net.features().empty()) throw Error("ColumnQuery: the network holds no feature map; call filter(image) first");
-  const at::Tensor& f = net.features().back();
-  if (f.size(0) != 1)
-    throw Error("ColumnQuery: the network was filtered with a batch of " + std::to_string(f.size(0)) +
+  const at::Tensor& own = net.features().back();
+  if (own.size(0) != 1)
+    throw Error("ColumnQuery: the network was filtered with a batch of " + std::to_string(own.size(0)) +
                 " images; expected one");
+  if (feature_map.defined() &&
+      (feature_map.dim() != 4 || feature_map.size(0) != 1 || feature_map.size(1) != own.size(1) ||
+       feature_map.scalar_type() != own.scalar_type() || feature_map.device() != own.device()))
+    throw Error("ColumnQuery: the given feature map is " + nn::shape_of(feature_map) + ", expected [1, " +
+                std::to_string(own.size(1)) + ", H, W] of the net's dtype and device (its own map is " +
+                nn::shape_of(own) + ")");
+  map_ = feature_map.defined() ? feature_map : own;
+  const at::Tensor& f = map_;
   if (!column_uv.defined() || column_uv.dim() != 2 || column_uv.size(1) != 2)
     throw Error("ColumnQuery: column_uv must be [P, 2] (u, v per column), got " +
                 (column_uv.defined() ? nn::shape_of(column_uv) : std::string("undefined")));
@@ -75,7 +84,7 @@ at::Tensor ColumnQuery::query(const at::Tensor& column, const at::Tensor& depth)
       computed_[size_t(pk[t])] = 1;
       fresh.push_back(pk[t]);
     }
-  const at::Tensor& f = net_.features().back();
+  const at::Tensor& f = map_;
   if (!fresh.empty()) {
     const at::Tensor rows = at::from_blob(fresh.data(), {int64_t(fresh.size())}, at::TensorOptions().dtype(at::kLong))
                                 .clone();

@@ -25,12 +25,16 @@ namespace rafare::models {
 
 class ColumnQuery {
  public:
-  // net: filtered with a batch of one image, kept alive and unfiltered for as
-  // long as this object is used. column_uv float [P, 2] CPU: (u, v) of every
-  // column that may be asked for, grid_sample coordinates (columns outside
-  // [-1, 1] predict exactly 0, as net.query). Throws rafare::Error when the
-  // net holds no feature map, more than one image, or uv's shape differs.
-  ColumnQuery(PixelAlignedNetImpl& net, const at::Tensor& column_uv);
+  // net: filtered with a batch of one image, kept alive for as long as this
+  // object is used. column_uv float [P, 2] CPU: (u, v) of every column that
+  // may be asked for, grid_sample coordinates (columns outside [-1, 1]
+  // predict exactly 0, as net.query). feature_map: the map the head reads,
+  // [1, C, H, W] on the net's device with C and the dtype of the net's last
+  // map (e.g. another image's map, mirrored); undefined (default): the net's
+  // last map as it is now (later filter() calls do not change what this
+  // object reads). Throws rafare::Error when the net holds no feature map,
+  // more than one image, or uv's or the map's shape differs.
+  ColumnQuery(PixelAlignedNetImpl& net, const at::Tensor& column_uv, const at::Tensor& feature_map = {});
 
   // column int64 [M] CPU (rows of column_uv), depth float [M] CPU (the
   // projected z, before the query's depth_scale) -> float [M] CPU, the last
@@ -45,6 +49,7 @@ class ColumnQuery {
   // A key is what the per-column part is kept for: a column (kFeatures) or a
   // feature cell (kPredictions).
   PixelAlignedNetImpl& net_;
+  at::Tensor map_;                       // [1, C, H, W]: the feature map read
   bool blend_predictions_ = false;
   at::Tensor uv_;                        // [P, 2] CPU
   at::Tensor keys_;                      // [P, K] int64 CPU: the keys each column reads (K = 1 or 4)

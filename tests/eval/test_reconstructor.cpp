@@ -8,6 +8,7 @@
 #include <torch/types.h>
 
 #include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include <algorithm>
@@ -17,8 +18,10 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <tuple>
 
 #include "rafare/core/config.h"
+#include "rafare/core/labels.h"
 #include "rafare/core/rafare_schema.h"
 #include "rafare/data/pair_dataset.h"
 #include "rafare/dataset/generator.h"
@@ -169,6 +172,67 @@ TEST(Reconstructor, StageMeshesAreTheLevelsSwitchedOff) {
   EXPECT_EQ(all.base_fine_mesh.vertices, base_fine.mesh.vertices);
   EXPECT_EQ(all.base_fine_mesh.faces, base_fine.mesh.faces);
   EXPECT_TRUE(base.base_mesh.vertices.empty() && base_fine.base_fine_mesh.vertices.empty());
+}
+
+// flip_average is its definition: the field is the mean of the image's and
+// of the mirrored image's (labels' left and right swapped), the latter read at
+// the mirrored node (i -> R - i), and the normal maps the renormalized mean of
+// the image's and the mirrored image's mirrored back with n_x negated. Dense
+// and base only, so that every node is queried; nodes the clean-up sets in
+// either grid are left out (the border and the face columns are not
+// symmetric to the voxel).
+TEST(Reconstructor, FlipAverageIsTheMeanOfTheImageAndItsMirror) {
+  Fixture& f = fixture();
+  re::Reconstructor rec(f.bundle);
+  const cv::Mat image = cv::imread(f.image, cv::IMREAD_COLOR), parsing = cv::imread(f.parsing, cv::IMREAD_UNCHANGED);
+  cv::Mat image_m, parsing_m;
+  cv::flip(image, image_m, 1);
+  cv::flip(parsing, parsing_m, 1);
+  for (auto it = parsing_m.begin<uint8_t>(); it != parsing_m.end<uint8_t>(); ++it)
+    *it = static_cast<uint8_t>(rafare::flip_label(*it));
+  re::ReconstructOptions o;
+  const int R = 48;
+  o.resolution = R;
+  o.coarse_to_fine = false;
+  o.use_fine = o.use_normals = false;
+  o.keep_grid = true;
+  const re::Reconstruction plain = rec.reconstruct(image, parsing, o), mirrored = rec.reconstruct(image_m, parsing_m, o);
+  o.flip_average = true;
+  const re::Reconstruction averaged = rec.reconstruct(image, parsing, o);
+  EXPECT_EQ(averaged.base_queries, 2 * plain.base_queries);
+  EXPECT_EQ(averaged.dense_queries, 2 * plain.dense_queries);
+  auto set_by_cleanup = [](float v) { return v == 1.f || v == 0.04f; };
+  int64_t compared = 0, differs = 0;
+  double worst = 0;
+  for (int i = 1; i < R; ++i)
+    for (int j = 0; j < R; ++j)
+      for (int k = 0; k < R; ++k) {
+        const float a = plain.sdf.at(i, j, k), b = mirrored.sdf.at(R - i, j, k), got = averaged.sdf.at(i, j, k);
+        if (set_by_cleanup(a) || set_by_cleanup(b) || set_by_cleanup(got)) continue;
+        ++compared;
+        worst = std::max(worst, double(std::abs(got - 0.5f * (a + b))));
+        if (std::abs(a - b) > 1e-3f) ++differs;
+      }
+  EXPECT_GT(compared, R * R * R / 10) << "too few nodes outside the clean-up to compare";
+  EXPECT_LT(worst, 1e-5);
+  EXPECT_GT(differs, compared / 10) << "the image and its mirror give the same field: the test proves nothing";
+
+  o.use_normals = true;
+  o.keep_grid = false;
+  o.flip_average = false;
+  const re::Reconstruction n_plain = rec.reconstruct(image, parsing, o), n_mirrored = rec.reconstruct(image_m, parsing_m, o);
+  o.flip_average = true;
+  const re::Reconstruction n_averaged = rec.reconstruct(image, parsing, o);
+  ASSERT_TRUE(n_averaged.used_normals);
+  const at::Tensor sign = at::tensor({-1.f, 1.f, 1.f}).view({1, 3, 1, 1});
+  for (auto [own, mirror, got] : {std::tuple{&n_plain.normal_front, &n_mirrored.normal_front, &n_averaged.normal_front},
+                                  std::tuple{&n_plain.normal_back, &n_mirrored.normal_back, &n_averaged.normal_back}}) {
+    const at::Tensor mean = (*own + mirror->flip({3}) * sign) * 0.5;
+    const at::Tensor want = mean / at::linalg_vector_norm(mean, 2, {1}, true).clamp_min(1e-6);
+    ASSERT_EQ(got->sizes(), want.sizes());
+    EXPECT_LT((*got - want).abs().max().item<double>(), 1e-5);
+    EXPECT_LT((at::linalg_vector_norm(*got, 2, {1}) - 1).abs().max().item<double>(), 1e-5);
+  }
 }
 
 // model.carving.residual: carving with the uncarved surface's own normal

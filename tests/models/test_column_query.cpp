@@ -149,3 +149,32 @@ TEST(ColumnQuery, ClearErrors) {
   rm::ColumnQuery cq(*net, at::zeros({4, 2}));
   expect_mentions(error_of([&] { cq.query(at::tensor({0L, 4L}), at::zeros({2})); }), {"column 4", "[0, 4)"});
 }
+
+// A given feature map is read in place of the net's own: a query on net A's
+// ColumnQuery with image B's map equals the one of a net filtered with B, and
+// filtering the net again afterwards changes neither.
+TEST(ColumnQuery, ReadsAGivenFeatureMap) {
+  torch::NoGradGuard no_grad;
+  for (const rn::PixelQueryOptions& q :
+       {rn::PixelQueryOptions(), rn::PixelQueryOptions().blend(rn::QueryBlend::kPredictions)}) {
+    rm::BaseSdfNet net = small_base(q, 3);
+    net->eval();
+    const at::Tensor a = at::randn({1, 4, 64, 64}), b = at::randn({1, 4, 64, 64});
+    const at::Tensor uv = some_columns(40);
+    const at::Tensor column = at::randint(0, uv.size(0), {300}, at::TensorOptions().dtype(at::kLong));
+    const at::Tensor depth = at::rand({300}) * 1.8 - 0.9;
+    net->filter(b);
+    const at::Tensor map_b = net->features().back();
+    const at::Tensor want = reference(*net, uv, column, depth);
+    rm::ColumnQuery own_b(*net, uv);
+    net->filter(a);
+    rm::ColumnQuery given_b(*net, uv, map_b);
+    const at::Tensor got = given_b.query(column, depth);
+    const double scale = want.abs().max().item<double>() + 1e-6;
+    EXPECT_LT((got - want).abs().max().item<double>(), 1e-5 * scale);
+    EXPECT_TRUE(own_b.query(column, depth).equal(got)) << "the map is the one held at construction";
+    EXPECT_GT((rm::ColumnQuery(*net, uv).query(column, depth) - want).abs().max().item<double>(), 1e-3 * scale)
+        << "images a and b give the same predictions: the test proves nothing";
+    expect_mentions(error_of([&] { rm::ColumnQuery(*net, uv, map_b.narrow(1, 0, 8)); }), {"[1, 32, H, W]"});
+  }
+}
