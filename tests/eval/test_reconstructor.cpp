@@ -386,11 +386,12 @@ TEST(Reconstructor, TrainedBundleCoarseToFineMatchesDense) {
                 r == &dense ? "dense" : "coarse to fine", r->mesh.num_faces(), (long long)r->base_queries,
                 (long long)r->fine_queries, r->timing.encoders, r->timing.queries, r->timing.compose,
                 r->timing.carving, r->timing.meshing, r->timing.total);
-  std::printf("R = %d: chamfer %.4f mm, %.1fx fewer queries\n", o.resolution, cd_mm, ratio);
+  std::printf("R = %d: chamfer %.4f mm, %.2fx fewer queries\n", o.resolution, cd_mm, ratio);
   EXPECT_GT(dense.mesh.num_faces(), 1000u);
   EXPECT_LT(cd_mm, 0.02);
-  // docs/reconstruction.md prints 14.0x for the model trained here (the target is 10x).
-  if (o.resolution >= 256) EXPECT_GE(ratio, given ? 10.0 : 13.0);
+  // docs/reconstruction.md prints 14.0x for the model trained here (14.03x on
+  // 2026-12-22): at least what rounds to it. A given bundle: the 10x target.
+  if (o.resolution >= 256) EXPECT_GE(ratio, given ? 10.0 : 13.95);
 }
 
 TEST(ReconstructCli, MissingParsingIsAClearError) {
