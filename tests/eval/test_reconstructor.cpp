@@ -444,6 +444,26 @@ TEST(ReconstructCli, EndToEndWritesMeshesAndTimings) {
   ASSERT_TRUE(fs::exists(mesh)) << out;
   rafare::geometry::read_mesh(mesh);
 
+  // --flip-average reaches the reconstructor: the mesh is the mirror-averaged one.
+  const std::string flipped = f.dir.path("flipped.ply");
+  out = run_command(rafare_bin() + " --threads 2 reconstruct --model " + f.bundle + " --image " + f.image +
+                        " --parsing " + f.parsing + " --out " + flipped + " --resolution 64 --flip-average",
+                    &status);
+  EXPECT_EQ(status, 0) << out;
+  {
+    re::Reconstructor rec(f.bundle);
+    const cv::Mat image = cv::imread(f.image, cv::IMREAD_COLOR), parsing = cv::imread(f.parsing, cv::IMREAD_UNCHANGED);
+    re::ReconstructOptions o;
+    o.resolution = 64;
+    const size_t plain_faces = rec.reconstruct(image, parsing, o).mesh.num_faces();
+    o.flip_average = true;
+    const size_t flip_faces = rec.reconstruct(image, parsing, o).mesh.num_faces();
+    EXPECT_EQ(rafare::geometry::read_mesh(flipped).num_faces(), flip_faces);
+    EXPECT_EQ(rafare::geometry::read_mesh(mesh).num_faces(), plain_faces);
+    EXPECT_NE(flip_faces, plain_faces) << "the mirror-averaged mesh has as many faces as the plain one: the check "
+                                          "proves nothing";
+  }
+
   // --list, one good line and one with a missing image: the good one is written.
   const std::string list = f.dir.write("jobs.txt", f.image + " " + f.parsing + " " + f.dir.path("a.obj") +
                                                        "\n# comment\n/nonexistent.png " + f.parsing + " " +
