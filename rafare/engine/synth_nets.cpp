@@ -14,7 +14,6 @@
 #include <sstream>
 
 #include "rafare/core/error.h"
-#include "rafare/core/labels.h"
 #include "rafare/core/random.h"
 #include "rafare/dataset/split_file.h"
 #include "rafare/engine/checkpoint.h"
@@ -90,13 +89,6 @@ std::vector<Example> read_examples(const std::string& data, int resolution) {
                    render::resize_square(l, resolution, render::ResizeMode::kLabels)});
   }
   return out;
-}
-
-cv::Mat flip_labels(const cv::Mat& l) {
-  cv::Mat f;
-  cv::flip(l, f, 1);
-  for (auto it = f.begin<uint8_t>(); it != f.end<uint8_t>(); ++it) *it = static_cast<uint8_t>(flip_label(*it));
-  return f;
 }
 
 // The head as a render shows it: pixels with any label, black elsewhere.
@@ -283,7 +275,7 @@ std::map<std::string, double> SynthNetTrainer::run_step() {
       cv::Mat f;
       cv::flip(e.image, f, 1);
       e.image = f;
-      e.labels = flip_labels(e.labels);
+      e.labels = render::flip_parsing(e.labels);
     }
     if (m.o.task == SynthTask::kParsing) {
       const cv::Mat c = e.image.clone();

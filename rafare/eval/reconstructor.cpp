@@ -27,6 +27,7 @@
 #include "rafare/models/normal_carving.h"
 #include "rafare/models/sdf_nets.h"
 #include "rafare/nn/pix2pixhd.h"
+#include "rafare/render/image_resize.h"
 #include "rafare/render/renderer.h"
 
 namespace fs = std::filesystem;
@@ -235,11 +236,9 @@ Reconstruction Reconstructor::reconstruct(const cv::Mat& image, const cv::Mat& p
   // reading them at (u, v) reads the mirrored image's at (-u, v).
   at::Tensor base_mirror, fine_mirror;
   if (o.flip_average) {
-    cv::Mat image_m, parsing_m;
+    cv::Mat image_m;
     cv::flip(image, image_m, 1);
-    cv::flip(parsing, parsing_m, 1);
-    for (auto it = parsing_m.begin<uint8_t>(); it != parsing_m.end<uint8_t>(); ++it)
-      *it = static_cast<uint8_t>(flip_label(*it));
+    const cv::Mat parsing_m = render::flip_parsing(parsing);
     const at::Tensor input_m = network_input(image_m, parsing_m).to(m.device);
     m.base->filter(input_m);
     base_mirror = m.base->features().back().flip({3}).contiguous();

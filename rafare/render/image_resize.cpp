@@ -6,6 +6,7 @@
 #include <string>
 
 #include "rafare/core/error.h"
+#include "rafare/core/labels.h"
 
 namespace rafare::render {
 
@@ -35,6 +36,15 @@ cv::Mat resize_square(const cv::Mat& image, int size, ResizeMode mode) {
 cv::Mat center_square(const cv::Mat& image) {
   const int s = std::min(image.rows, image.cols);
   return image(cv::Rect((image.cols - s) / 2, (image.rows - s) / 2, s, s));
+}
+
+cv::Mat flip_parsing(const cv::Mat& parsing) {
+  if (parsing.empty() || parsing.type() != CV_8UC1)
+    throw Error("flip_parsing: expected a non-empty 8-bit one-channel label map");
+  cv::Mat f;
+  cv::flip(parsing, f, 1);
+  for (auto it = f.begin<uint8_t>(); it != f.end<uint8_t>(); ++it) *it = static_cast<uint8_t>(flip_label(*it));
+  return f;
 }
 
 }  // namespace rafare::render

@@ -23,4 +23,10 @@ cv::Mat resize_square(const cv::Mat& image, int size, ResizeMode mode);
 // The centred square of side min(W, H) (a view, no copy).
 cv::Mat center_square(const cv::Mat& image);
 
+// `parsing`: an 8-bit one-channel label map (core/labels.h), any size.
+// Returns it mirrored left to right with left and right labels swapped
+// (flip_label), as a face seen in a mirror is parsed. Throws rafare::Error
+// if it is empty or not CV_8UC1.
+cv::Mat flip_parsing(const cv::Mat& parsing);
+
 }  // namespace rafare::render

@@ -185,11 +185,9 @@ TEST(Reconstructor, FlipAverageIsTheMeanOfTheImageAndItsMirror) {
   Fixture& f = fixture();
   re::Reconstructor rec(f.bundle);
   const cv::Mat image = cv::imread(f.image, cv::IMREAD_COLOR), parsing = cv::imread(f.parsing, cv::IMREAD_UNCHANGED);
-  cv::Mat image_m, parsing_m;
+  cv::Mat image_m;
   cv::flip(image, image_m, 1);
-  cv::flip(parsing, parsing_m, 1);
-  for (auto it = parsing_m.begin<uint8_t>(); it != parsing_m.end<uint8_t>(); ++it)
-    *it = static_cast<uint8_t>(rafare::flip_label(*it));
+  const cv::Mat parsing_m = rafare::render::flip_parsing(parsing);
   re::ReconstructOptions o;
   const int R = 48;
   o.resolution = R;

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "rafare/core/error.h"
+#include "rafare/core/labels.h"
 
 using namespace rafare::render;
 
@@ -70,4 +71,25 @@ TEST(ImageResize, SameSizeIsACopyAndBadInputIsAnError) {
   EXPECT_THROW(resize_square(cv::Mat(), 3, ResizeMode::kImage), rafare::Error);
   EXPECT_THROW(resize_square(m, 1, ResizeMode::kImage), rafare::Error);
   EXPECT_EQ(center_square(cv::Mat(4, 6, CV_8U)).cols, 4);
+}
+
+// Mirroring moves pixel (r, c) to (r, W - 1 - c) and swaps left and right
+// labels; twice is the identity.
+TEST(ImageResize, FlipParsingMirrorsAndSwapsLeftAndRight) {
+  cv::Mat m(3, 5, CV_8U, cv::Scalar(rafare::kSkin));
+  m.at<uint8_t>(1, 0) = rafare::kLeftEye;
+  m.at<uint8_t>(2, 1) = rafare::kRightBrow;
+  m.at<uint8_t>(0, 4) = rafare::kNose;
+  const cv::Mat f = flip_parsing(m);
+  ASSERT_EQ(f.size(), m.size());
+  ASSERT_EQ(f.type(), CV_8UC1);
+  for (int r = 0; r < m.rows; ++r)
+    for (int c = 0; c < m.cols; ++c)
+      EXPECT_EQ(f.at<uint8_t>(r, c), rafare::flip_label(m.at<uint8_t>(r, m.cols - 1 - c)));
+  EXPECT_EQ(f.at<uint8_t>(1, 4), rafare::kRightEye);
+  EXPECT_EQ(f.at<uint8_t>(2, 3), rafare::kLeftBrow);
+  EXPECT_EQ(f.at<uint8_t>(0, 0), rafare::kNose);
+  EXPECT_EQ(cv::norm(flip_parsing(f), m, cv::NORM_INF), 0.0);
+  EXPECT_THROW(flip_parsing(cv::Mat()), rafare::Error);
+  EXPECT_THROW(flip_parsing(cv::Mat(3, 3, CV_8UC3)), rafare::Error);
 }
