@@ -37,7 +37,13 @@ model:
 
 train:
   base:
-    max_iters: 8000
+    # 8 images x 1000 points a step instead of 4 x 2000, for as many
+    # iterations as fit the same time (0.243 against 0.162 s a step): over two
+    # training seeds x three datasets f_base's CD fell in 5 of 6 pairs and
+    # MNE in all 6 (experiments/ablation/diagnostics.md)
+    batch_size: 8
+    points: 1000
+    max_iters: 5328
     # L1 on a truncated SDF (DeepSDF): the far field only has to stay on its side
     loss: "l1"
     truncation: 0.04
@@ -47,8 +53,9 @@ train:
     face_columns: true
     uniform_fraction: 0.1
     uniform_clamp: 0.04
-    # epochs of 96 iterations: iterations 5760 and 7296
-    lr_steps: [60, 76]
+    # epochs of 48 iterations: iterations 3840 and 4848, the same fractions
+    # of the run as before
+    lr_steps: [80, 101]
   fine:
     # L1, 1000 iterations: MNE 0.068 -> 0.063 over f_base on another seed's faces
     max_iters: 1000

@@ -85,13 +85,14 @@ TEST(Configs, EmbeddedAblationsHoldTheSameDifferenceFromQuick) {
 }
 
 // The demo's config is quick.yaml with a wider f_base with a global code,
-// trained longer, nothing else.
+// trained longer on more images and fewer points a step, nothing else.
 TEST(Configs, DemoIsQuickWithADeeperWiderCodedLongerTruncatedBaseAndTheResidualCarving) {
   EXPECT_EQ(differing_keys(load("demo.yaml"), load("quick.yaml")),
             (std::set<std::string>{"data.cache_mb", "model.base.hg_depth", "model.base.input_downsample",
                                    "model.base.global_code",
                                    "model.base.down", "model.base.stem_channels", "model.base.mid_channels",
-                                   "model.base.features", "model.base.mlp", "train.base.max_iters", "train.base.loss",
+                                   "model.base.features", "model.base.mlp", "train.base.batch_size", "train.base.points",
+                                   "train.base.max_iters", "train.base.loss",
                                    "train.base.truncation", "train.base.face_columns", "train.base.uniform_fraction",
                                    "train.base.uniform_clamp", "train.base.lr_steps", "model.normals.gan",
                                    "train.fine.max_iters", "train.fine.loss", "train.normals.max_iters",
