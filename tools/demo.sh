@@ -52,12 +52,16 @@ echo "demo: trained model in $run (logs/, tb/, meshes/, checkpoints/), deploymen
 # Image -> mesh for every test image (one reconstruction per image gives the
 # three levels' meshes), then the FaceScape protocol beside the mean shape.
 "$bin" evaluate --dataset "$out" --split test --model "$run/bundle" --stages --out "$run/eval"
-awk -F, 'NR > 1 { cd[$1] = $(NF - 3); mne[$1] = $(NF - 2) } END {
+# The means over each method's successful images, from the per-image
+# results (summary.csv rounds to two digits, and a ratio of rounded means is
+# off in its third).
+awk -F, 'NR > 1 && $5 == 1 { n[$1]++; cd[$1] += $6; mne[$1] += $7 } END {
+  if (!n["rafare"] || !n["mean shape"]) { print "demo: a row has no successful image"; exit }
+  for (k in n) { cd[k] /= n[k]; mne[k] /= n[k] }
   m = cd["rafare"]; b = cd["mean shape"]
-  if (m == "-" || b == "-") { print "demo: a row has no successful image"; exit }
-  printf "demo: by level, CD / MNE: f_base %s mm / %s rad, + f_fine %s / %s, + f_norm %s / %s\n",
+  printf "demo: by level, CD / MNE: f_base %.4f mm / %.4f rad, + f_fine %.4f / %.4f, + f_norm %.4f / %.4f\n",
          cd["rafare f_base"], mne["rafare f_base"], cd["rafare f_base + f_fine"], mne["rafare f_base + f_fine"], m, mne["rafare"]
-  printf "demo: CD %s mm against the mean-shape baseline'"'"'s %s mm (%.3fx): %s\n", m, b, m / b,
-         (m + 0 < b + 0) ? "the model beats pose alone" : "the model does NOT beat pose alone"
-}' "$run/eval/summary.csv"
+  printf "demo: CD %.4f mm against the mean-shape baseline'"'"'s %.4f mm (%.3fx): %s\n", m, b, m / b,
+         (m < b) ? "the model beats pose alone" : "the model does NOT beat pose alone"
+}' "$run/eval/results.csv"
 echo "demo: evaluation in $run/eval (results.csv, summary.md/.tex, heatmaps/, renders/)"
