@@ -4,7 +4,8 @@
 // resolution (grid_sample's align_corners=True), so a resized image stays
 // aligned with the 3D points, masks and meshes of its sample. OpenCV's
 // cv::resize uses half-pixel centres instead, which shifts content by up to
-// half a source pixel at the border.
+// half a source pixel at the border. And the parsing map's mirror image,
+// whose left and right labels swap.
 #include <opencv2/core.hpp>
 
 namespace rafare::render {
