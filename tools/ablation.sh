@@ -47,8 +47,11 @@ done
 minutes=$(( ($(date +%s) - start + 59) / 60 ))
 
 # RESULTS.md: the table, then each claim of the paper checked against it.
-all() {  # all-bin CD, MNE or CR of a row of summary.csv (column 1 is the method)
-  awk -F, -v m="$1" -v k="$2" 'NR > 1 && $1 == m { n = NF; print $(n - 4 + k) }' "$out/eval/summary.csv"
+all() {  # the all-images mean (CD/mm, MNE/rad) of a row of summary.csv, to 6 decimals
+  tools/summary_value.sh "$out/eval/summary.csv" "$1" "all $2"
+}
+show() {  # a mean as RESULTS.md prints it: CD to 4 decimals (mm), MNE to 5 (rad)
+  if [ "$1" = "-" ]; then echo -; else printf "%.${2}f" "$1"; fi
 }
 verdict() {  # verdict A B lower|higher: whether A is better than B
   awk -v a="$1" -v b="$2" -v d="$3" 'BEGIN {
@@ -56,9 +59,9 @@ verdict() {  # verdict A B lower|higher: whether A is better than B
     better = (d == "lower") ? (a + 0 < b + 0) : (a + 0 > b + 0)
     print (better ? "holds here" : "does not hold here") }'
 }
-cd_pifu=$(all "PIFu (occupancy)" 1); cd_base=$(all "f_base" 1); cd_fine=$(all "f_base + f_fine" 1)
-mne_fine=$(all "f_base + f_fine" 2); mne_full=$(all "f_base + f_fine + f_norm" 2); cd_full=$(all "f_base + f_fine + f_norm" 1)
-cd_mean=$(all "mean shape" 1)
+cd_pifu=$(all "PIFu (occupancy)" CD/mm); cd_base=$(all "f_base" CD/mm); cd_fine=$(all "f_base + f_fine" CD/mm)
+mne_fine=$(all "f_base + f_fine" MNE/rad); mne_full=$(all "f_base + f_fine + f_norm" MNE/rad)
+cd_full=$(all "f_base + f_fine + f_norm" CD/mm); cd_mean=$(all "mean shape" CD/mm)
 {
   echo "# Ablation on the embedded data (the paper's Table 4 analogue)"
   echo
@@ -72,10 +75,10 @@ cd_mean=$(all "mean shape" 1)
   echo
   echo "## The paper's claims, checked on these numbers"
   echo
-  echo "- SDF over occupancy (CD of f_base $cd_base mm against PIFu's $cd_pifu mm): $(verdict "$cd_base" "$cd_pifu" lower)."
-  echo "- f_fine improves CD (f_base + f_fine $cd_fine mm against f_base $cd_base mm): $(verdict "$cd_fine" "$cd_base" lower)."
-  echo "- f_norm improves MNE (full $mne_full rad against f_base + f_fine $mne_fine rad): $(verdict "$mne_full" "$mne_fine" lower)."
-  echo "- The full method against the pose-only mean shape (CD $cd_full mm against $cd_mean mm): $(verdict "$cd_full" "$cd_mean" lower)."
+  echo "- SDF over occupancy (CD of f_base $(show "$cd_base" 4) mm against PIFu's $(show "$cd_pifu" 4) mm): $(verdict "$cd_base" "$cd_pifu" lower)."
+  echo "- f_fine improves CD (f_base + f_fine $(show "$cd_fine" 4) mm against f_base $(show "$cd_base" 4) mm): $(verdict "$cd_fine" "$cd_base" lower)."
+  echo "- f_norm improves MNE (full $(show "$mne_full" 5) rad against f_base + f_fine $(show "$mne_fine" 5) rad): $(verdict "$mne_full" "$mne_fine" lower)."
+  echo "- The full method against the pose-only mean shape (CD $(show "$cd_full" 4) mm against $(show "$cd_mean" 4) mm): $(verdict "$cd_full" "$cd_mean" lower)."
 } > "$out/RESULTS.md.tmp"
 mv "$out/RESULTS.md.tmp" "$out/RESULTS.md"
 cat "$out/RESULTS.md"

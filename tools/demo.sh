@@ -52,16 +52,19 @@ echo "demo: trained model in $run (logs/, tb/, meshes/, checkpoints/), deploymen
 # Image -> mesh for every test image (one reconstruction per image gives the
 # three levels' meshes), then the FaceScape protocol beside the mean shape.
 "$bin" evaluate --dataset "$out" --split test --model "$run/bundle" --stages --out "$run/eval"
-# The means over each method's successful images, from the per-image
-# results (summary.csv rounds to two digits, and a ratio of rounded means is
-# off in its third).
-awk -F, 'NR > 1 && $5 == 1 { n[$1]++; cd[$1] += $6; mne[$1] += $7 } END {
-  if (!n["rafare"] || !n["mean shape"]) { print "demo: a row has no successful image"; exit }
-  for (k in n) { cd[k] /= n[k]; mne[k] /= n[k] }
-  m = cd["rafare"]; b = cd["mean shape"]
+# The means over each method's successful images, from summary.csv (to 6
+# decimals there; the tables round them for reading).
+summary="$run/eval/summary.csv"
+mean() { tools/summary_value.sh "$summary" "$1" "all $2"; }
+# (assignments, so that set -e stops at a missing row or column)
+b_cd=$(mean "rafare f_base" CD/mm); b_mne=$(mean "rafare f_base" MNE/rad)
+f_cd=$(mean "rafare f_base + f_fine" CD/mm); f_mne=$(mean "rafare f_base + f_fine" MNE/rad)
+m=$(mean rafare CD/mm); m_mne=$(mean rafare MNE/rad); b=$(mean "mean shape" CD/mm)
+awk -v b_cd="$b_cd" -v b_mne="$b_mne" -v f_cd="$f_cd" -v f_mne="$f_mne" -v m="$m" -v m_mne="$m_mne" -v b="$b" 'BEGIN {
+  if (b_cd == "-" || f_cd == "-" || m == "-" || b == "-") { print "demo: a row has no successful image"; exit }
   printf "demo: by level, CD / MNE: f_base %.4f mm / %.4f rad, + f_fine %.4f / %.4f, + f_norm %.4f / %.4f\n",
-         cd["rafare f_base"], mne["rafare f_base"], cd["rafare f_base + f_fine"], mne["rafare f_base + f_fine"], m, mne["rafare"]
+         b_cd, b_mne, f_cd, f_mne, m, m_mne
   printf "demo: CD %.4f mm against the mean-shape baseline'"'"'s %.4f mm (%.3fx): %s\n", m, b, m / b,
          (m < b) ? "the model beats pose alone" : "the model does NOT beat pose alone"
-}' "$run/eval/results.csv"
+}'
 echo "demo: evaluation in $run/eval (results.csv, summary.md/.tex, heatmaps/, renders/)"

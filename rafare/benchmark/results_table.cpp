@@ -79,6 +79,14 @@ std::vector<std::string> cells(const SummaryCell& c) {
   return {fmt("%.2f", c.cd), fmt("%.3f", c.mne), fmt("%.1f", 100 * c.cr)};
 }
 
+// summary.csv is read by scripts (demo.sh's ratio, ablation.sh's verdicts):
+// the means to a micrometre and a microradian, so that a ratio or a
+// comparison of two rows is not one of rounded means.
+std::vector<std::string> csv_cells(const SummaryCell& c) {
+  if (c.images == 0) return {"-", "-", "-"};
+  return {fmt("%.6f", c.cd), fmt("%.6f", c.mne), fmt("%.4f", 100 * c.cr)};
+}
+
 }  // namespace
 
 TableLayout wild_pose_layout() {
@@ -150,9 +158,9 @@ std::string summary_csv(const std::vector<SummaryRow>& rows, const TableLayout& 
   for (const SummaryRow& r : rows) {
     o << csv_field(r.method);
     for (const auto& c : r.bins)
-      for (const auto& v : cells(c)) o << ',' << v;
-    for (const auto& v : cells(r.all)) o << ',' << v;
-    o << ',' << fmt("%.1f", 100 * r.success_rate) << '\n';
+      for (const auto& v : csv_cells(c)) o << ',' << v;
+    for (const auto& v : csv_cells(r.all)) o << ',' << v;
+    o << ',' << fmt("%.4f", 100 * r.success_rate) << '\n';
   }
   return o.str();
 }

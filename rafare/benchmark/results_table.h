@@ -50,7 +50,10 @@ std::vector<SummaryRow> summarize(const std::vector<ImageResult>& results, const
 // Per-image CSV (header: method,id,bin,yaw,success,cd_mm,mne_rad,cr_percent,
 // common_cells,gt_cells,depth_offset,note); a bin outside the layout prints "-".
 std::string results_csv(const std::vector<ImageResult>& results, const TableLayout& layout);
-// The summary as CSV, Markdown and LaTeX (booktabs); bins without images show "-".
+// The summary as CSV, Markdown and LaTeX (booktabs); a bin without a successful
+// image (none there, or all failed) shows "-" (fmt prints no NaN).
+// The CSV is for scripts: CD and MNE to 6 decimals, CR and Succ. (in %) to 4;
+// Markdown, LaTeX and HTML round for reading (CD 2 decimals, MNE 3, CR 1).
 std::string summary_csv(const std::vector<SummaryRow>& rows, const TableLayout& layout);
 std::string summary_markdown(const std::vector<SummaryRow>& rows, const TableLayout& layout);
 std::string summary_latex(const std::vector<SummaryRow>& rows, const TableLayout& layout);

@@ -76,7 +76,24 @@ TEST(ResultsTable, SummaryMeansOverSuccessesAndSuccessRate) {
   EXPECT_NE(csv.find("net,c,\xC2\xB1" "60\xC2\xB0,40.00,0,-,-,-,0,0,0,\"no mesh, \"\"empty\"\"\""), std::string::npos)
       << csv;
   const std::string sum = summary_csv(rows, wild_pose_layout());
-  EXPECT_NE(sum.find("mean,4.00,0.400,100.0,-,-,-"), std::string::npos) << sum;
+  EXPECT_NE(sum.find("mean,4.000000,0.400000,100.0000,-,-,-"), std::string::npos) << sum;
+}
+
+// summary.csv keeps the means that the tables round: a mean of 1.2345679 mm
+// is 1.234568 there and 1.23 in Markdown, so that scripts compare and divide
+// the means themselves (two rows 0.004 mm apart are one figure in the table).
+// A bin whose only image failed has no mean: "-", as a bin without images.
+TEST(ResultsTable, SummaryCsvKeepsTheMeansTheTablesRound) {
+  const std::vector<ImageResult> rs = {ok("net", "a", 2, 1.2, 0.06, 0.5), ok("net", "b", 70, 1.26913578, 0.0612346,
+                                                                             0.5123456),
+                                       failed("net", "c", 40)};
+  const auto rows = summarize(rs, wild_pose_layout());
+  const std::string sum = summary_csv(rows, wild_pose_layout());
+  EXPECT_NE(sum.find("\nnet,1.200000,0.060000,50.0000,-,-,-,-,-,-,1.269136,0.061235,51.2346,"
+                     "1.234568,0.060617,50.6173,66.6667\n"),
+            std::string::npos)
+      << sum;
+  EXPECT_NE(summary_markdown(rows, wild_pose_layout()).find("| 1.23 | 0.061 | 50.6 | 66.7 |"), std::string::npos);
 }
 
 TEST(ResultsTable, BadBinIsAnError) {

@@ -18,7 +18,10 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <sstream>
+#include <string>
 #include <tuple>
+#include <vector>
 
 #include "rafare/core/config.h"
 #include "rafare/core/labels.h"
@@ -279,6 +282,42 @@ TEST(ReconstructCli, EvaluateStagesAddsARowPerLevel) {
   for (const char* row : {"\nrafare f_base,", "\nrafare f_base + f_fine,", "\nrafare,", "\nmean shape,"})
     EXPECT_NE(csv.find(row), std::string::npos) << row << "\n" << csv;
   EXPECT_TRUE(fs::is_directory(out_dir + "/pred/" + "rafare_f_base"));
+
+  // tools/summary_value.sh (demo.sh's and ablation.sh's reader) finds a cell
+  // by row and column name, and it is the mean of results.csv's successful
+  // rows for that method (to results.csv's own 4 decimals).
+  const std::string tool = std::string(RAFARE_SOURCE_DIR) + "/tools/summary_value.sh " + out_dir + "/summary.csv ";
+  std::ifstream results(out_dir + "/results.csv");
+  std::string line;
+  std::getline(results, line);
+  ASSERT_EQ(line.rfind("method,id,bin,yaw,success,cd_mm,", 0), 0u) << line;
+  for (const std::string method : {"rafare f_base", "rafare", "mean shape"}) {
+    double sum = 0;
+    int n = 0;
+    std::ifstream rs(out_dir + "/results.csv");
+    std::getline(rs, line);
+    while (std::getline(rs, line)) {
+      std::vector<std::string> cols;
+      std::stringstream ss(line);
+      for (std::string c; std::getline(ss, c, ',');) cols.push_back(c);
+      if (cols.size() > 5 && cols[0] == method && cols[4] == "1") sum += std::stod(cols[5]), ++n;
+    }
+    int status = 0;
+    const std::string v = run_command(tool + "'" + method + "' 'all CD/mm'", &status);
+    ASSERT_EQ(status, 0) << v;
+    if (n == 0) {
+      EXPECT_EQ(v, "-\n") << method;
+      continue;
+    }
+    EXPECT_NEAR(std::stod(v), sum / n, 5e-5) << method << ": " << v;
+    EXPECT_EQ(v.size(), v.find('.') + 8) << "six decimals and a newline: " << v;
+  }
+  int status = 0;
+  expect_mentions(run_command(tool + "rafare 'all CD/cm'", &status), {"summary.csv", "no column \"all CD/cm\""});
+  EXPECT_NE(status, 0);
+  expect_mentions(run_command(tool + "'rafare f_nothing' 'all CD/mm'", &status),
+                  {"summary.csv", "no row for method \"rafare f_nothing\""});
+  EXPECT_NE(status, 0);
 }
 
 // evaluate --model writes the normal nets' maps beside each mesh
