@@ -100,6 +100,25 @@ TEST(Configs, DemoIsQuickWithADeeperWiderCodedLongerTruncatedBaseAndTheResidualC
   EXPECT_EQ(resolve_work_dir(load("demo.yaml")), "experiments/demo");
 }
 
+// The long config is the demo with f_base's run twice as long and its LR steps
+// at the same fractions of it (72% and 91%), nothing else.
+TEST(Configs, DemoLongIsTheDemoWithTheBaseTwiceAsLong) {
+  const Config demo = load("demo.yaml"), long_run = load("demo_long.yaml");
+  EXPECT_EQ(differing_keys(long_run, demo), (std::set<std::string>{"train.base.max_iters", "train.base.lr_steps"}));
+  const TrainConfig d = train_config_from(demo), l = train_config_from(long_run);
+  ASSERT_EQ(d.stages.front().name, "base");
+  ASSERT_EQ(l.stages.front().name, "base");
+  EXPECT_EQ(l.stages.front().max_iters, 2 * d.stages.front().max_iters);
+  const int64_t epoch = 384 / 8;  // the demo's training split, 8 images a step
+  const std::vector<int64_t>& demo_steps = demo.get_int_list("train.base.lr_steps");
+  const std::vector<int64_t>& long_steps = long_run.get_int_list("train.base.lr_steps");
+  ASSERT_EQ(long_steps.size(), demo_steps.size());
+  for (size_t i = 0; i < long_steps.size(); ++i)
+    EXPECT_NEAR(double(long_steps[i] * epoch) / l.stages.front().max_iters,
+                double(demo_steps[i] * epoch) / d.stages.front().max_iters, 0.005);
+  EXPECT_EQ(resolve_work_dir(long_run), "experiments/demo_long");
+}
+
 TEST(Configs, EachConfigHasItsOwnRunFolder) {
   std::set<std::string> dirs;
   for (const char* f : {"base.yaml", "quick.yaml", "ablations/base.yaml", "ablations/base_fine.yaml",
