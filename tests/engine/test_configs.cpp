@@ -8,6 +8,7 @@
 
 #include "rafare/core/config.h"
 #include "rafare/core/rafare_schema.h"
+#include "rafare/dataset/sample_folders.h"
 #include "rafare/engine/model_config.h"
 #include "rafare/engine/train_config.h"
 #include "tests/expect_error.h"
@@ -117,6 +118,37 @@ TEST(Configs, DemoLongIsTheDemoWithTheBaseTwiceAsLong) {
     EXPECT_NEAR(double(long_steps[i] * epoch) / l.stages.front().max_iters,
                 double(demo_steps[i] * epoch) / d.stages.front().max_iters, 0.005);
   EXPECT_EQ(resolve_work_dir(long_run), "experiments/demo_long");
+}
+
+// embedded_full.yaml is demo_long.yaml on a 960-sample dataset (768 training
+// images, twice the demo's): every stage's LR steps fall at the same
+// iterations as demo_long's, which count epochs of twice the batches.
+TEST(Configs, EmbeddedFullIsDemoLongOnTwiceTheImages) {
+  const Config demo_long = load("demo_long.yaml"), full = load("embedded_full.yaml");
+  EXPECT_EQ(differing_keys(full, demo_long), (std::set<std::string>{"data.root", "data.cache_mb", "train.base.lr_steps",
+                                                                     "train.fine.lr_steps"}));
+  EXPECT_EQ(full.get_string("data.root"), "datasets/embedded_full");
+  const int64_t demo_images = dataset::split_sizes(480)[0], full_images = dataset::split_sizes(960)[0];
+  ASSERT_EQ(demo_images, 384);
+  ASSERT_EQ(full_images, 768);
+  const TrainConfig l = train_config_from(demo_long), f = train_config_from(full);
+  ASSERT_EQ(l.stages.size(), f.stages.size());
+  for (size_t s = 0; s < f.stages.size(); ++s) {
+    const std::string& name = f.stages[s].name;
+    EXPECT_EQ(f.stages[s].max_iters, l.stages[s].max_iters) << name;
+    if (name == "normals") continue;  // trained by epochs: its 7 on twice the images
+    const std::vector<int64_t>& long_steps = demo_long.get_int_list("train." + name + ".lr_steps");
+    const std::vector<int64_t>& full_steps = full.get_int_list("train." + name + ".lr_steps");
+    ASSERT_EQ(full_steps.size(), long_steps.size()) << name;
+    const int64_t batch = f.stages[s].batch_size;
+    ASSERT_EQ(demo_images % batch, 0) << name;
+    for (size_t i = 0; i < full_steps.size(); ++i)
+      EXPECT_EQ(full_steps[i] * (full_images / batch), long_steps[i] * (demo_images / batch)) << name;
+  }
+  EXPECT_EQ(f.stages.back().name, "normals");
+  EXPECT_EQ(f.stages.back().max_iters, 0);
+  EXPECT_EQ(f.stages.back().epochs, l.stages.back().epochs);
+  EXPECT_EQ(resolve_work_dir(full), "experiments/embedded_full");
 }
 
 TEST(Configs, EachConfigHasItsOwnRunFolder) {
