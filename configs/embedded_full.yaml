@@ -1,8 +1,9 @@
 # The embedded model at full length, past the demo's 45 minutes: demo_long.yaml
 # (f_base trained twice as long as the demo's) on twice the training images, a
 # 960-sample embedded dataset (768 / 96 / 96) instead of the demo's 480. With
-# the demo's 384 images a longer base overfits; with 768 it does not
-# (experiments/ablation/diagnostics.md, "The embedded model at full length").
+# the demo's 384 images three times the base's training overfits; on 768,
+# twice the training is at most 0.75x the mean shape's CD on every dataset
+# tried (experiments/ablation/diagnostics.md, "The embedded model at full length").
 # The dataset is made with seed 7 so that it shares no face with the
 # evaluation datasets (the demo's seed 0, seeds 1-6):
 #   build/bin/rafare make-dataset --out datasets/embedded_full --count 960 --resolution 512 \
