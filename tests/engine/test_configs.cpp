@@ -9,6 +9,7 @@
 #include "rafare/core/config.h"
 #include "rafare/core/rafare_schema.h"
 #include "rafare/dataset/sample_folders.h"
+#include "rafare/engine/lr_schedule.h"
 #include "rafare/engine/model_config.h"
 #include "rafare/engine/train_config.h"
 #include "tests/expect_error.h"
@@ -149,6 +150,44 @@ TEST(Configs, EmbeddedFullIsDemoLongOnTwiceTheImages) {
   EXPECT_EQ(f.stages.back().max_iters, 0);
   EXPECT_EQ(f.stages.back().epochs, l.stages.back().epochs);
   EXPECT_EQ(resolve_work_dir(full), "experiments/embedded_full");
+}
+
+// embedded_fast.yaml is the demo at its base's time on embedded_full's 768
+// training images: f_base reads a quarter of the image and takes 16 images a
+// step; every LR step falls where the demo's falls in its run (f_base) or at
+// embedded_full's iteration (f_fine), and the normal nets' LR decays within
+// their 4 epochs.
+TEST(Configs, EmbeddedFastIsTheDemoAtAQuarterImageOnTheFullData) {
+  const Config demo = load("demo.yaml"), fast = load("embedded_fast.yaml"), full = load("embedded_full.yaml");
+  EXPECT_EQ(differing_keys(fast, demo),
+            (std::set<std::string>{"data.root", "data.cache_mb", "model.base.input_downsample", "train.base.batch_size",
+                                   "train.base.max_iters", "train.base.lr_steps", "train.fine.lr_steps",
+                                   "train.normals.epochs", "train.normals.niter", "train.normals.niter_decay"}));
+  EXPECT_EQ(fast.get_string("data.root"), full.get_string("data.root"));
+  EXPECT_EQ(fast.get_int("model.base.input_downsample"), 2 * demo.get_int("model.base.input_downsample"));
+  const int64_t demo_images = dataset::split_sizes(480)[0], fast_images = dataset::split_sizes(960)[0];
+  const TrainConfig d = train_config_from(demo), f = train_config_from(fast), u = train_config_from(full);
+  ASSERT_EQ(f.stages.size(), 3u);
+  const StageConfig &db = d.stages[0], &fb = f.stages[0];
+  ASSERT_EQ(fb.name, "base");
+  EXPECT_EQ(fb.batch_size, 2 * db.batch_size);
+  const std::vector<int64_t>& demo_steps = demo.get_int_list("train.base.lr_steps");
+  const std::vector<int64_t>& fast_steps = fast.get_int_list("train.base.lr_steps");
+  ASSERT_EQ(fast_steps.size(), demo_steps.size());
+  for (size_t i = 0; i < fast_steps.size(); ++i)
+    EXPECT_NEAR(double(fast_steps[i] * (fast_images / fb.batch_size)) / fb.max_iters,
+                double(demo_steps[i] * (demo_images / db.batch_size)) / db.max_iters, 0.005);
+  ASSERT_EQ(f.stages[1].name, "fine");
+  EXPECT_EQ(fast.get_int_list("train.fine.lr_steps"), full.get_int_list("train.fine.lr_steps"));
+  EXPECT_EQ(f.stages[1].max_iters, u.stages[1].max_iters);
+  const StageConfig& n = f.stages[2];
+  ASSERT_EQ(n.name, "normals");
+  EXPECT_EQ(n.max_iters, 0);
+  const int64_t per_epoch = fast_images / n.batch_size, last = n.iterations(per_epoch) - 1;
+  const LrSchedule schedule(n.schedule);
+  EXPECT_LT(schedule.lr_at(last, per_epoch), schedule.lr_at(0, per_epoch));
+  EXPECT_GT(schedule.lr_at(last, per_epoch), 0.0);
+  EXPECT_EQ(resolve_work_dir(fast), "experiments/embedded_fast");
 }
 
 TEST(Configs, EachConfigHasItsOwnRunFolder) {
