@@ -1,9 +1,10 @@
 # The demo's training time on embedded_full's 768 training images: demo.yaml
 # with f_base reading the image at a quarter of the input (64 px, a 32 x 32
-# feature map instead of 64 x 64), which makes an image a quarter of the
-# encoder's cost, so that 16 images a step fit where the demo takes 8. Its
-# base trains 6250 iterations in about 22 min on 2 cores (the demo's 21.6),
-# and measures CD 7-12% below the demo's f_base on each of seven datasets
+# feature map instead of 64 x 64), which halves the step (0.111 against
+# 0.231 s for 8 images), so that 16 images a step (0.197 s) fit where the
+# demo takes 8. Its base trains 6250 iterations in about 22 min on 2 cores
+# (the demo's 21.6), and measures CD 7-12% below the demo's f_base on each
+# of seven datasets
 # (experiments/ablation/diagnostics.md, "A quarter of the image, twice the
 # images"). The data are embedded_full's (seed 7, 960 samples):
 #   build/bin/rafare make-dataset --out datasets/embedded_full --count 960 --resolution 512 \
