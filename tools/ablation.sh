@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The ablation experiment of the paper's Table 4 on the embedded data, at a
 # size that finishes within an hour on 2 cores: generate the ablation dataset
-# (once; the demo's datasets/embedded, 480 samples), train the four rows of configs/ablations/embedded/ (PIFu occupancy,
+# (once; datasets/embedded_480, 480 samples of seed 0, as configs/demo_480.yaml's), train the four rows of configs/ablations/embedded/ (PIFu occupancy,
 # f_base, f_base + f_fine, f_base + f_fine + f_norm) into experiments/ablation/,
 # export their bundles, evaluate them and the mean-shape baseline on the test
 # split with the FaceScape protocol, and write experiments/ablation/RESULTS.md.
@@ -14,7 +14,7 @@ cd "$(dirname "$0")/.."
 
 bin=build/bin/rafare
 out=experiments/ablation
-data="${RAFARE_ABLATION_DATA:-datasets/embedded}"
+data="${RAFARE_ABLATION_DATA:-datasets/embedded_480}"
 count="${RAFARE_ABLATION_COUNT:-480}"
 mkdir -p "$out"
 start=$(date +%s)
@@ -69,7 +69,7 @@ cd_full=$(all "f_base + f_fine + f_norm" CD/mm); cd_mean=$(all "mean shape" CD/m
   echo "Dataset: \`$data\` ($count samples at 512 px, $(grep '^splits' "$data/dataset.yaml" | sed 's/splits: //'))."
   echo "Rows: configs/ablations/embedded/*.yaml (configs/quick.yaml plus the row's difference); evaluation:"
   echo "\`rafare evaluate\` (FaceScape-wild protocol, ground-truth parsing as input, mean-shape baseline)."
-  echo "The demo recipe's experiments, the longer configs/demo_long.yaml and configs/embedded_full.yaml, configs/embedded_fast.yaml (the demo's time on more images; their tables and training times) and the diagnostics of issue 11: [diagnostics.md](diagnostics.md)."
+  echo "The demo recipe's experiments, the longer configs/demo_long.yaml and configs/embedded_full.yaml, configs/demo_480.yaml (the previous demo) and configs/embedded_fast.yaml (the demo on seed 7's data, trained longer; their tables and training times) and the diagnostics of issue 11: [diagnostics.md](diagnostics.md)."
   echo
   cat "$out/eval/summary.md"
   echo

@@ -3,11 +3,12 @@
 # the embedded procedural pseudo-pair dataset in datasets/embedded (once; it is
 # deterministic for its seed), print its summary, load it through the training
 # loader, train configs/demo.yaml (quick.yaml with a deeper, wider, longer
-# f_base; base -> fine -> normals, about 25-30 minutes on 2 cores) into
+# f_base reading a quarter of the image, 16 images a step; base -> fine ->
+# normals, about 27 minutes on 2 cores) into
 # experiments/demo, export its deployment bundle, then reconstruct and
 # evaluate the test split (FaceScape protocol) level by level (f_base,
 # f_base + f_fine, all three) beside the mean-shape baseline.
-#   tools/demo.sh            # 480 samples at 512 px
+#   tools/demo.sh            # 960 samples at 512 px (768 / 96 / 96)
 #   RAFARE_DEMO_COUNT=8 tools/demo.sh
 #   RAFARE_DEMO_TRAIN=0 tools/demo.sh   # data only
 set -euo pipefail
@@ -16,7 +17,7 @@ cd "$(dirname "$0")/.."
 
 bin=build/bin/rafare
 out=datasets/embedded
-count="${RAFARE_DEMO_COUNT:-480}"
+count="${RAFARE_DEMO_COUNT:-960}"
 if [ -f "$out/dataset.yaml" ] && grep -q "^count: $count$" "$out/dataset.yaml" &&
    grep -q "^generator_version: 3$" "$out/dataset.yaml"; then
   echo "demo: $out already holds the embedded dataset ($count samples)"
@@ -34,7 +35,7 @@ fi
 # interrupted one resumes from its last checkpoint; anything else retrains.
 run=experiments/demo
 config=configs/demo.yaml
-stamp=$(cat "$config" configs/quick.yaml configs/base.yaml configs/data/embedded.yaml "$out/dataset.yaml" | sha256sum | cut -c1-16)
+stamp=$(cat "$config" configs/demo_480.yaml configs/quick.yaml configs/base.yaml configs/data/embedded.yaml "$out/dataset.yaml" | sha256sum | cut -c1-16)
 if [ -f "$run/DONE" ] && [ "$(cat "$run/DONE")" = "$stamp" ]; then
   echo "demo: $run already holds the trained demo model"
 elif [ -f "$run/checkpoints/last" ] && [ ! -f "$run/DONE" ] && [ "$(cat "$run/STAMP" 2>/dev/null)" = "$stamp" ]; then

@@ -86,11 +86,12 @@ TEST(Configs, EmbeddedAblationsHoldTheSameDifferenceFromQuick) {
   EXPECT_EQ(resolve_work_dir(load("ablations/embedded/base.yaml")), "experiments/ablations/embedded/base");
 }
 
-// The demo's config is quick.yaml with a wider f_base with a global code,
-// trained longer on more images and fewer points a step, nothing else.
-TEST(Configs, DemoIsQuickWithADeeperWiderCodedLongerTruncatedBaseAndTheResidualCarving) {
-  EXPECT_EQ(differing_keys(load("demo.yaml"), load("quick.yaml")),
-            (std::set<std::string>{"data.cache_mb", "model.base.hg_depth", "model.base.input_downsample",
+// The previous demo's config is quick.yaml with a wider f_base with a
+// global code, trained longer on more images and fewer points a step, on its
+// own 480-sample dataset, nothing else.
+TEST(Configs, Demo480IsQuickWithADeeperWiderCodedLongerTruncatedBaseAndTheResidualCarving) {
+  EXPECT_EQ(differing_keys(load("demo_480.yaml"), load("quick.yaml")),
+            (std::set<std::string>{"data.root", "data.cache_mb", "model.base.hg_depth", "model.base.input_downsample",
                                    "model.base.global_code",
                                    "model.base.down", "model.base.stem_channels", "model.base.mid_channels",
                                    "model.base.features", "model.base.mlp", "train.base.batch_size", "train.base.points",
@@ -99,19 +100,57 @@ TEST(Configs, DemoIsQuickWithADeeperWiderCodedLongerTruncatedBaseAndTheResidualC
                                    "train.base.uniform_clamp", "train.base.lr_steps", "model.normals.gan",
                                    "train.fine.max_iters", "train.fine.loss", "train.normals.max_iters",
                                    "train.normals.epochs", "train.normals.niter_decay", "model.carving.residual"}));
-  EXPECT_EQ(resolve_work_dir(load("demo.yaml")), "experiments/demo");
+  EXPECT_EQ(load("demo_480.yaml").get_string("data.root"), "datasets/embedded_480");
+  EXPECT_EQ(resolve_work_dir(load("demo_480.yaml")), "experiments/demo_480");
 }
 
-// The long config is the demo with f_base's run twice as long and its LR steps
-// at the same fractions of it (72% and 91%), nothing else.
-TEST(Configs, DemoLongIsTheDemoWithTheBaseTwiceAsLong) {
-  const Config demo = load("demo.yaml"), long_run = load("demo_long.yaml");
+// The demo is demo_480.yaml on the 960-sample embedded dataset (twice the
+// training images) in the same training time: f_base reads a quarter of the
+// image and takes 16 images a step for the same iterations, so its epochs
+// and LR steps fall at demo_480's iterations; f_fine's step falls at
+// embedded_full's iteration, and the normal nets' LR decays within their 4
+// epochs.
+TEST(Configs, DemoIsDemo480AtAQuarterImageOnTwiceTheImages) {
+  const Config old_demo = load("demo_480.yaml"), demo = load("demo.yaml"), full = load("embedded_full.yaml");
+  EXPECT_EQ(differing_keys(demo, old_demo),
+            (std::set<std::string>{"data.root", "data.cache_mb", "model.base.input_downsample", "train.base.batch_size",
+                                   "train.fine.lr_steps", "train.normals.epochs", "train.normals.niter",
+                                   "train.normals.niter_decay"}));
+  // the schema's default root: the embedded dataset tools/demo.sh makes
+  EXPECT_EQ(demo.get_string("data.root"), load("quick.yaml").get_string("data.root"));
+  EXPECT_EQ(demo.get_int("model.base.input_downsample"), 2 * old_demo.get_int("model.base.input_downsample"));
+  const int64_t old_images = dataset::split_sizes(480)[0], demo_images = dataset::split_sizes(960)[0];
+  const TrainConfig o = train_config_from(old_demo), d = train_config_from(demo), u = train_config_from(full);
+  ASSERT_EQ(d.stages.size(), 3u);
+  const StageConfig &ob = o.stages[0], &db = d.stages[0];
+  ASSERT_EQ(db.name, "base");
+  EXPECT_EQ(db.batch_size, 2 * ob.batch_size);
+  EXPECT_EQ(db.max_iters, ob.max_iters);
+  EXPECT_EQ(demo_images / db.batch_size, old_images / ob.batch_size);  // epochs of the same iterations
+  EXPECT_EQ(demo.get_int_list("train.base.lr_steps"), old_demo.get_int_list("train.base.lr_steps"));
+  ASSERT_EQ(d.stages[1].name, "fine");
+  EXPECT_EQ(demo.get_int_list("train.fine.lr_steps"), full.get_int_list("train.fine.lr_steps"));
+  EXPECT_EQ(d.stages[1].max_iters, u.stages[1].max_iters);
+  const StageConfig& n = d.stages[2];
+  ASSERT_EQ(n.name, "normals");
+  EXPECT_EQ(n.max_iters, 0);
+  const int64_t per_epoch = demo_images / n.batch_size, last = n.iterations(per_epoch) - 1;
+  const LrSchedule schedule(n.schedule);
+  EXPECT_LT(schedule.lr_at(last, per_epoch), schedule.lr_at(0, per_epoch));
+  EXPECT_GT(schedule.lr_at(last, per_epoch), 0.0);
+  EXPECT_EQ(resolve_work_dir(demo), "experiments/demo");
+}
+
+// The long config is demo_480 with f_base's run twice as long and its LR
+// steps at the same fractions of it (72% and 91%), nothing else.
+TEST(Configs, DemoLongIsDemo480WithTheBaseTwiceAsLong) {
+  const Config demo = load("demo_480.yaml"), long_run = load("demo_long.yaml");
   EXPECT_EQ(differing_keys(long_run, demo), (std::set<std::string>{"train.base.max_iters", "train.base.lr_steps"}));
   const TrainConfig d = train_config_from(demo), l = train_config_from(long_run);
   ASSERT_EQ(d.stages.front().name, "base");
   ASSERT_EQ(l.stages.front().name, "base");
   EXPECT_EQ(l.stages.front().max_iters, 2 * d.stages.front().max_iters);
-  const int64_t epoch = 384 / 8;  // the demo's training split, 8 images a step
+  const int64_t epoch = 384 / 8;  // demo_480's training split, 8 images a step
   const std::vector<int64_t>& demo_steps = demo.get_int_list("train.base.lr_steps");
   const std::vector<int64_t>& long_steps = long_run.get_int_list("train.base.lr_steps");
   ASSERT_EQ(long_steps.size(), demo_steps.size());
@@ -152,41 +191,24 @@ TEST(Configs, EmbeddedFullIsDemoLongOnTwiceTheImages) {
   EXPECT_EQ(resolve_work_dir(full), "experiments/embedded_full");
 }
 
-// embedded_fast.yaml is the demo at its base's time on embedded_full's 768
-// training images: f_base reads a quarter of the image and takes 16 images a
-// step; every LR step falls where the demo's falls in its run (f_base) or at
-// embedded_full's iteration (f_fine), and the normal nets' LR decays within
-// their 4 epochs.
-TEST(Configs, EmbeddedFastIsTheDemoAtAQuarterImageOnTheFullData) {
+// embedded_fast.yaml is the demo on embedded_full's data (seed 7) with its
+// base trained 6250 iterations instead of 5328, the LR steps at the same
+// fractions of the run.
+TEST(Configs, EmbeddedFastIsTheDemoOnSeed7sDataTrainedLonger) {
   const Config demo = load("demo.yaml"), fast = load("embedded_fast.yaml"), full = load("embedded_full.yaml");
   EXPECT_EQ(differing_keys(fast, demo),
-            (std::set<std::string>{"data.root", "data.cache_mb", "model.base.input_downsample", "train.base.batch_size",
-                                   "train.base.max_iters", "train.base.lr_steps", "train.fine.lr_steps",
-                                   "train.normals.epochs", "train.normals.niter", "train.normals.niter_decay"}));
+            (std::set<std::string>{"data.root", "train.base.max_iters", "train.base.lr_steps"}));
   EXPECT_EQ(fast.get_string("data.root"), full.get_string("data.root"));
-  EXPECT_EQ(fast.get_int("model.base.input_downsample"), 2 * demo.get_int("model.base.input_downsample"));
-  const int64_t demo_images = dataset::split_sizes(480)[0], fast_images = dataset::split_sizes(960)[0];
-  const TrainConfig d = train_config_from(demo), f = train_config_from(fast), u = train_config_from(full);
-  ASSERT_EQ(f.stages.size(), 3u);
+  const TrainConfig d = train_config_from(demo), f = train_config_from(fast);
   const StageConfig &db = d.stages[0], &fb = f.stages[0];
   ASSERT_EQ(fb.name, "base");
-  EXPECT_EQ(fb.batch_size, 2 * db.batch_size);
+  EXPECT_EQ(fb.max_iters, 6250);
+  const int64_t epoch = dataset::split_sizes(960)[0] / fb.batch_size;
   const std::vector<int64_t>& demo_steps = demo.get_int_list("train.base.lr_steps");
   const std::vector<int64_t>& fast_steps = fast.get_int_list("train.base.lr_steps");
   ASSERT_EQ(fast_steps.size(), demo_steps.size());
   for (size_t i = 0; i < fast_steps.size(); ++i)
-    EXPECT_NEAR(double(fast_steps[i] * (fast_images / fb.batch_size)) / fb.max_iters,
-                double(demo_steps[i] * (demo_images / db.batch_size)) / db.max_iters, 0.005);
-  ASSERT_EQ(f.stages[1].name, "fine");
-  EXPECT_EQ(fast.get_int_list("train.fine.lr_steps"), full.get_int_list("train.fine.lr_steps"));
-  EXPECT_EQ(f.stages[1].max_iters, u.stages[1].max_iters);
-  const StageConfig& n = f.stages[2];
-  ASSERT_EQ(n.name, "normals");
-  EXPECT_EQ(n.max_iters, 0);
-  const int64_t per_epoch = fast_images / n.batch_size, last = n.iterations(per_epoch) - 1;
-  const LrSchedule schedule(n.schedule);
-  EXPECT_LT(schedule.lr_at(last, per_epoch), schedule.lr_at(0, per_epoch));
-  EXPECT_GT(schedule.lr_at(last, per_epoch), 0.0);
+    EXPECT_NEAR(double(fast_steps[i] * epoch) / fb.max_iters, double(demo_steps[i] * epoch) / db.max_iters, 0.005);
   EXPECT_EQ(resolve_work_dir(fast), "experiments/embedded_fast");
 }
 
