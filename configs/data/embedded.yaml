@@ -17,6 +17,10 @@ data:
   num_workers: 2
   # keep decoded training samples in memory up to this many MiB; 0 = off
   cache_mb: 0
+  # with uniform or surface points (train.*.uniform_fraction, surface_fraction):
+  # keep the training samples' meshes and exact-distance structures up to this
+  # many MiB (about 10 MiB a sample); -1 = keep all, 0 = none (rebuilt per use)
+  mesh_cache_mb: -1
   # skip (and log) unreadable or invalid samples instead of failing
   skip_bad_samples: false
   # training-time augmentation (never applied to validation)

@@ -35,6 +35,12 @@ void declare_data_keys(Schema& s) {
                "keep decoded training samples in memory up to this many MiB (about 1.7 MiB each at 256 px): "
                "later epochs skip the PNG decoding; 0 = off",
                Range::at_least(0))
+      .add_int("data.mesh_cache_mb", -1,
+               "with train.*.uniform_fraction or surface_fraction > 0: keep the training samples' meshes and exact "
+               "distance structures (about 10 MiB each for the embedded faces) up to this many MiB; the rest are "
+               "built again at every use (slower, the same points); -1 = keep every one (memory grows with the "
+               "dataset), 0 = none",
+               Range::at_least(-1))
       .add_bool("data.skip_bad_samples", false,
                 "skip (and log) unreadable or invalid samples instead of failing")
       .add_bool("data.augment.enabled", true, "apply training-time augmentation (never on validation)")

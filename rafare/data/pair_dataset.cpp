@@ -49,6 +49,9 @@ struct RawSample {
 // area-weighted surface points.
 struct MeshSampler {
   explicit MeshSampler(geometry::TriangleMesh m) : mesh(std::move(m)), sdf(mesh) {
+    // surface_point reads the positions and faces only
+    mesh.colors = {}, mesh.uvs = {}, mesh.normals = {}, mesh.face_labels = {};
+    mesh.vertices.shrink_to_fit(), mesh.faces.shrink_to_fit();
     double total = 0;
     cdf.reserve(mesh.faces.size());
     for (const auto& f : mesh.faces) {
@@ -68,6 +71,10 @@ struct MeshSampler {
     const Eigen::Vector3d a = mesh.vertices[tri[0]];
     return a + r1 * (mesh.vertices[tri[1]] - a) + r2 * (mesh.vertices[tri[2]] - a);
   }
+  size_t bytes() const {
+    return sizeof(MeshSampler) + sdf.memory_bytes() + mesh.vertices.capacity() * sizeof(Eigen::Vector3d) +
+           mesh.faces.capacity() * sizeof(Eigen::Vector3i) + cdf.capacity() * sizeof(double);
+  }
   geometry::TriangleMesh mesh;
   geometry::SignedDistance sdf;
   std::vector<double> cdf;  // running triangle areas
@@ -81,10 +88,11 @@ struct PairDataset::Index {
   std::vector<std::string> dirs;  // their folders
   std::vector<SkippedSample> skipped;
   // uniform_fraction or surface_fraction > 0: each sample's mesh and distance
-  // function (from mesh.obj), built on its first use and kept, shared by the
-  // loader's workers.
+  // function (from mesh.obj), built on its first use and kept until
+  // mesh_cache_mb is spent, shared by the loader's workers.
   mutable std::mutex sdf_mutex;
   mutable std::vector<std::shared_ptr<const MeshSampler>> sdf;
+  mutable size_t sdf_count = 0, sdf_bytes = 0;
   // cache_mb > 0: decoded samples (RawSample, after the resize), kept until the budget is spent.
   mutable std::mutex cache_mutex;
   mutable std::vector<std::shared_ptr<const RawSample>> cache;
@@ -196,6 +204,11 @@ void validate(const PairDatasetOptions& o) {
   if (!(o.surface_sigma() >= 0))
     throw Error("PairDatasetOptions::surface_sigma is " + std::to_string(o.surface_sigma()) +
                 ", expected >= 0 (cube units)");
+  if (o.mesh_cache_mb() < -1)
+    throw Error("PairDatasetOptions::mesh_cache_mb is " + std::to_string(o.mesh_cache_mb()) +
+                ", expected >= -1 (-1: no budget, 0: none kept, > 0: MiB)");
+  if (o.cache_mb() < 0)
+    throw Error("PairDatasetOptions::cache_mb is " + std::to_string(o.cache_mb()) + ", expected >= 0 (0: off)");
   if (!(o.uniform_clamp() >= 0))
     throw Error("PairDatasetOptions::uniform_clamp is " + std::to_string(o.uniform_clamp()) +
                 ", expected >= 0 (0: no clamp)");
@@ -293,6 +306,16 @@ const std::vector<std::string>& PairDataset::ids() const { return index_->ids; }
 size_t PairDataset::skipped() const { return index_->skipped.size(); }
 const std::vector<SkippedSample>& PairDataset::skipped_samples() const { return index_->skipped; }
 const PairDatasetOptions& PairDataset::options() const { return index_->options; }
+
+size_t PairDataset::kept_meshes() const {
+  std::lock_guard<std::mutex> lock(index_->sdf_mutex);
+  return index_->sdf_count;
+}
+
+size_t PairDataset::kept_mesh_bytes() const {
+  std::lock_guard<std::mutex> lock(index_->sdf_mutex);
+  return index_->sdf_bytes;
+}
 
 const std::string& PairDataset::id(size_t index) const {
   if (index >= index_->ids.size())
@@ -469,8 +492,14 @@ PairSample PairDataset::load(size_t index, int64_t epoch) const {
         throw Error(mesh_path + ": missing; uniform_fraction and surface_fraction > 0 take their points' distances "
                     "from the mesh");
       cached = std::make_shared<const MeshSampler>(geometry::read_mesh(mesh_path));
+      const size_t bytes = cached->bytes();
       std::lock_guard<std::mutex> lock(index_->sdf_mutex);
-      index_->sdf[index] = cached;
+      if (!index_->sdf[index] &&
+          (o.mesh_cache_mb() < 0 || index_->sdf_bytes + bytes <= size_t(o.mesh_cache_mb()) << 20)) {
+        index_->sdf[index] = cached;
+        index_->sdf_bytes += bytes;
+        ++index_->sdf_count;
+      }
     }
     const MeshSampler& mesh = *cached;
     std::uniform_real_distribution<double> cube(-1.0, 1.0);

@@ -80,6 +80,14 @@ struct PairDatasetOptions {
   // each at 256 px) are kept in memory, shared by all copies and workers, until
   // this many MiB are used, so later epochs do not decode PNGs again. 0: off.
   TORCH_ARG(int64_t, cache_mb) = 0;
+  // uniform_fraction or surface_fraction > 0: each sample's mesh and exact
+  // distance structures (about 10 MB for the embedded faces' 24160
+  // triangles) are built on first use and kept, shared by all copies and
+  // workers, until this many MiB are used; the samples beyond the budget
+  // build theirs again at every use (about 50 ms each for the embedded faces).
+  // The points and distances are the same either way. -1: no budget (every
+  // sample's is kept: memory grows with the dataset); 0: none kept.
+  TORCH_ARG(int64_t, mesh_cache_mb) = -1;
   // true: validate every sample at construction (decode all files, in parallel)
   // and drop the bad ones, listed by skipped(); false: construction only checks
   // that files exist and a bad file throws when its item is loaded.
@@ -167,6 +175,10 @@ class PairDataset : public torch::data::datasets::Dataset<PairDataset, PairSampl
   size_t skipped() const;
   const std::vector<SkippedSample>& skipped_samples() const;
   const PairDatasetOptions& options() const;
+  // The meshes kept for uniform and surface points (mesh_cache_mb): how many,
+  // and the bytes they hold.
+  size_t kept_meshes() const;
+  size_t kept_mesh_bytes() const;
 
   // The files every sample folder must hold, in the order they are checked.
   static const std::vector<std::string>& required_files();

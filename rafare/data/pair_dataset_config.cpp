@@ -9,6 +9,7 @@ PairDatasetOptions pair_dataset_options_from_config(const Config& c, const std::
       .points_per_item(c.get_int("data.points_per_item"))
       .skip_bad_samples(c.get_bool("data.skip_bad_samples"))
       .cache_mb(c.get_int("data.cache_mb"))
+      .mesh_cache_mb(c.get_int("data.mesh_cache_mb"))
       .seed(static_cast<uint64_t>(c.get_int("runtime.seed")))
       .augment(AugmentOptions()
                    .enabled(train && c.get_bool("data.augment.enabled"))

@@ -168,6 +168,14 @@ RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
       else
         stage.notes.push_back("no discriminators (model.normals.gan = false): L1 regression of the normal maps");
     }
+    if (sc.uniform_fraction > 0 || sc.surface_fraction > 0) {
+      const int64_t budget = o.mesh_cache_mb();
+      stage.notes.push_back(
+          "uniform / surface points: each of the " + std::to_string(*d->dataset->size()) +
+          " training samples' mesh and exact-distance structures (about 400 bytes a triangle) are kept " +
+          (budget < 0 ? std::string("for the run (data.mesh_cache_mb = -1: no budget)")
+                      : "up to data.mesh_cache_mb = " + std::to_string(budget) + " MiB, the rest built at each use"));
+    }
     if (sc.accumulate > 1)
       stage.notes.push_back("gradient accumulation: " + std::to_string(sc.accumulate) + " micro-batches of " +
                             std::to_string(sc.batch_size / world / sc.accumulate) + " image(s) per step");

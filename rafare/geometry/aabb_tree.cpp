@@ -544,6 +544,11 @@ RayHit AabbTree::last_ray_hit(const Eigen::Vector3d& origin, const Eigen::Vector
   return best;
 }
 
+size_t AabbTree::memory_bytes() const {
+  return planes_.capacity() * sizeof(Planes) + nodes_.capacity() * sizeof(Node) + dipoles_.capacity() * sizeof(Dipole) +
+         corners_.capacity() * sizeof(Eigen::Vector3d) + (tri_id_.capacity() + slot_of_.capacity()) * sizeof(int);
+}
+
 Eigen::Vector3d AabbTree::lower() const { return {nodes_[0].lo[0], nodes_[0].lo[1], nodes_[0].lo[2]}; }
 Eigen::Vector3d AabbTree::upper() const { return {nodes_[0].hi[0], nodes_[0].hi[1], nodes_[0].hi[2]}; }
 

@@ -92,6 +92,8 @@ class AabbTree {
 
   size_t num_triangles() const { return tri_id_.size(); }
   size_t num_nodes() const { return nodes_.size(); }
+  // Bytes held by the tree's arrays (their capacity), for memory budgets.
+  size_t memory_bytes() const;
   // Bounds of all triangles.
   Eigen::Vector3d lower() const;
   Eigen::Vector3d upper() const;

@@ -72,6 +72,12 @@ double SignedDistance::signed_from(const Eigen::Vector3d& p, const ClosestHit& h
   return (p - hit.point).dot(*n) < 0 ? -hit.distance : hit.distance;
 }
 
+size_t SignedDistance::memory_bytes() const {
+  return tree_.memory_bytes() + faces_.capacity() * sizeof(Eigen::Vector3i) +
+         (vertices_.capacity() + face_normal_.capacity() + edge_normal_.capacity() + vertex_normal_.capacity()) *
+             sizeof(Eigen::Vector3d);
+}
+
 double SignedDistance::operator()(const Eigen::Vector3d& p) const { return signed_from(p, tree_.closest(p)); }
 
 

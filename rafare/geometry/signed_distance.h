@@ -94,6 +94,9 @@ class SignedDistance {
   BandSamples narrow_band(int resolution, double band) const;
 
   const AabbTree& tree() const { return tree_; }
+  // Bytes held by the tree and the pseudo-normals (their capacity), for
+  // memory budgets: about 400 bytes a triangle.
+  size_t memory_bytes() const;
 
  private:
   double signed_from(const Eigen::Vector3d& p, const ClosestHit& hit) const;

@@ -113,6 +113,30 @@ void write_sample(const fs::path& root, const std::string& id, int k) {
                                     std::to_string(k) + "}");
 }
 
+// A closed sphere of radius 0.5 at the origin, 48 stacks x 96 slices.
+geometry::TriangleMesh fine_sphere() {
+  geometry::TriangleMesh sphere;
+  const int st = 48, sl = 96;
+  for (int i = 0; i <= st; ++i)
+    for (int j = 0; j < sl; ++j) {
+      const double th = M_PI * i / st, ph = 2 * M_PI * j / sl;
+      sphere.vertices.emplace_back(0.5 * std::sin(th) * std::cos(ph), 0.5 * std::cos(th), 0.5 * std::sin(th) * std::sin(ph));
+    }
+  for (int i = 0; i < st; ++i)
+    for (int j = 0; j < sl; ++j) {
+      const int a = i * sl + j, b = i * sl + (j + 1) % sl, c = a + sl, e = b + sl;
+      if (i > 0) sphere.faces.emplace_back(a, b, c);
+      if (i + 1 < st) sphere.faces.emplace_back(b, e, c);
+    }
+  // The poles' rings collapse to repeated vertices: weld them by reusing the first of each ring.
+  for (auto& f : sphere.faces)
+    for (int k = 0; k < 3; ++k) {
+      if (f[k] < sl) f[k] = 0;
+      if (f[k] >= st * sl) f[k] = st * sl;
+    }
+  return sphere;
+}
+
 std::vector<std::string> make_ids(int n) {
   std::vector<std::string> ids;
   for (int i = 0; i < n; ++i) ids.push_back("s" + std::to_string(1000 + i));
@@ -412,25 +436,7 @@ TEST_F(PairDatasetTest, FlipNegatesXSwapsLabelsAndNormals) {
 // the band draws before them are those of uniform_fraction 0.
 TEST_F(PairDatasetTest, UniformPointsCarryTheMeshSdf) {
   write_dataset(root_, make_ids(2));
-  geometry::TriangleMesh sphere;
-  const int st = 48, sl = 96;
-  for (int i = 0; i <= st; ++i)
-    for (int j = 0; j < sl; ++j) {
-      const double th = M_PI * i / st, ph = 2 * M_PI * j / sl;
-      sphere.vertices.emplace_back(0.5 * std::sin(th) * std::cos(ph), 0.5 * std::cos(th), 0.5 * std::sin(th) * std::sin(ph));
-    }
-  for (int i = 0; i < st; ++i)
-    for (int j = 0; j < sl; ++j) {
-      const int a = i * sl + j, b = i * sl + (j + 1) % sl, c = a + sl, e = b + sl;
-      if (i > 0) sphere.faces.emplace_back(a, b, c);
-      if (i + 1 < st) sphere.faces.emplace_back(b, e, c);
-    }
-  // The poles' rings collapse to repeated vertices: weld them by reusing the first of each ring.
-  for (auto& f : sphere.faces)
-    for (int k = 0; k < 3; ++k) {
-      if (f[k] < sl) f[k] = 0;
-      if (f[k] >= st * sl) f[k] = st * sl;
-    }
+  const geometry::TriangleMesh sphere = fine_sphere();
   for (const std::string& id : make_ids(2)) geometry::write_obj(sample_file(id, "mesh.obj"), sphere);
   const geometry::SignedDistance exact(geometry::read_mesh(sample_file(make_ids(2)[0], "mesh.obj")));
 
@@ -495,6 +501,47 @@ TEST_F(PairDatasetTest, UniformPointsCarryTheMeshSdf) {
   EXPECT_NE(error_of([&] { PairDataset check(bad); }).find("surface_fraction is 0.6"), std::string::npos);
   fs::remove(sample_file(make_ids(2)[1], "mesh.obj"));
   EXPECT_NE(error_of([&] { PairDataset(o).get(1); }).find("mesh.obj: missing"), std::string::npos);
+}
+
+// mesh_cache_mb: the meshes kept for uniform and surface points stay within
+// the budget, and the points and distances are the same whether a sample's
+// mesh was kept or built again (no budget, none kept, room for one).
+TEST_F(PairDatasetTest, MeshCacheKeepsMeshesWithinItsBudgetAndThePointsAlike) {
+  write_dataset(root_, make_ids(3));
+  for (const std::string& id : make_ids(3)) geometry::write_obj(sample_file(id, "mesh.obj"), fine_sphere());
+  auto o = opts(400).augment(AugmentOptions().enabled(true));
+  o.uniform_fraction(0.2).surface_fraction(0.3).uniform_clamp(0.1);
+  PairDataset all(o), none(PairDatasetOptions(o).mesh_cache_mb(0));
+  const size_t one = [&] {
+    PairDataset probe(o);
+    probe.load(0, 0);
+    return probe.kept_mesh_bytes();
+  }();
+  // the sphere's 9024 triangles: about 400 bytes each (SignedDistance::memory_bytes)
+  EXPECT_GT(one, 9024u * 300);
+  EXPECT_LT(one, 9024u * 700);
+  const int64_t room_for_one = static_cast<int64_t>((one + (1u << 20) - 1) >> 20);  // MiB, rounded up
+  ASSERT_LT(size_t(room_for_one) << 20, 2 * one) << "the budget must hold one mesh, not two";
+  PairDataset budget(PairDatasetOptions(o).mesh_cache_mb(room_for_one));
+  for (int64_t e : {0, 1})
+    for (size_t i = 0; i < 3; ++i) {
+      const PairSample a = all.load(i, e), b = none.load(i, e), c = budget.load(i, e);
+      EXPECT_TRUE(torch::equal(a.points, b.points) && torch::equal(a.sdf, b.sdf) && torch::equal(a.sdf_box, b.sdf_box))
+          << "item " << i << " epoch " << e;
+      EXPECT_TRUE(torch::equal(a.points, c.points) && torch::equal(a.sdf, c.sdf)) << "item " << i << " epoch " << e;
+    }
+  EXPECT_EQ(all.kept_meshes(), 3u);
+  EXPECT_EQ(all.kept_mesh_bytes(), 3 * one);
+  EXPECT_EQ(none.kept_meshes(), 0u);
+  EXPECT_EQ(none.kept_mesh_bytes(), 0u);
+  EXPECT_EQ(budget.kept_meshes(), 1u);
+  EXPECT_LE(budget.kept_mesh_bytes(), size_t(room_for_one) << 20);
+  // A kept mesh no longer needs its file; one built at each use does.
+  fs::remove(sample_file(make_ids(3)[0], "mesh.obj"));
+  EXPECT_TRUE(torch::equal(all.load(0, 5).sdf, budget.load(0, 5).sdf));
+  EXPECT_NE(error_of([&] { none.load(0, 5); }).find("mesh.obj: missing"), std::string::npos);
+  EXPECT_NE(error_of([&] { PairDataset check(PairDatasetOptions(o).mesh_cache_mb(-2)); }).find("mesh_cache_mb is -2"),
+            std::string::npos);
 }
 
 TEST_F(PairDatasetTest, ScaleAndTranslateKeepTheSphereSdfExact) {
