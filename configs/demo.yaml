@@ -1,23 +1,23 @@
 # The demo's model (./tools/demo.sh): the previous demo recipe
 # (configs/demo_480.yaml: quick.yaml with a deeper, wider, coded f_base and the
-# residual carving) on twice the training images, in the same training time.
-# The data are the embedded dataset of seed 0 at 960 samples (768 / 96 / 96)
-# instead of 480; f_base reads the image at a quarter of the input (64 px, a
-# 32 x 32 feature map instead of 64 x 64), which halves its step (0.111
-# against 0.231 s for 8 images), so that 16 images a step (0.197 s) fit where
-# the previous demo took 8: the same 5328 iterations, the same epochs of 48
-# iterations, twice the images seen. On 384 images the quarter image lost
-# nothing (CD -0.7% pooled over seven datasets); on 768 the base measured
-# CD 7-12% lower than the previous demo's on each
+# residual carving) on 1.5 times the training images, in the same training
+# time. The data are the embedded dataset of seed 0 at 720 samples (576 / 72
+# / 72) instead of 480; f_base reads the image at a quarter of the input
+# (64 px, a 32 x 32 feature map instead of 64 x 64), which halves its step
+# (0.111 against 0.231 s for 8 images), so that 16 images a step (0.2 s) fit
+# where the previous demo took 8, for the same 5328 iterations. On 384
+# images the quarter image lost nothing (CD -0.7% pooled over seven
+# datasets); 960 samples (768 training images) measured CD 1.7-7.5% below
+# demo_480 on six datasets but took demo.sh to 46.5 min, past its 45
 # (experiments/ablation/diagnostics.md, "A quarter of the image, twice the
-# images"; configs/embedded_fast.yaml is the same on seed 7's data, trained
-# 6250 iterations).
+# images"; configs/embedded_fast.yaml is the same recipe on seed 7's 960
+# samples, trained 6250 iterations).
 _base_: demo_480.yaml
 
 data:
   root: "datasets/embedded"
-  # 768 decoded training samples (~1.7 MiB each) stay in memory
-  cache_mb: 2048
+  # 576 decoded training samples (~1.7 MiB each) stay in memory
+  cache_mb: 1536
 
 model:
   base:
@@ -26,16 +26,19 @@ model:
 
 train:
   base:
-    # 16 images x 1000 points a step, 5328 iterations, LR steps at epochs 80
-    # and 101 (iterations 3840 and 4848, 72% and 91%): demo_480's
+    # 16 images x 1000 points a step for demo_480's 5328 iterations; epochs
+    # of 36 iterations: LR steps at iterations 3852 and 4860 (72% and 91% of
+    # the run, as demo_480's)
     batch_size: 16
+    lr_steps: [107, 135]
   fine:
-    # epochs of 192 iterations (4 images a step): iteration 960 of 1000, demo_480's
-    lr_steps: [5]
+    # epochs of 144 iterations (4 images a step): iteration 864 of 1000
+    # (demo_480's 960 is no epoch's end here)
+    lr_steps: [6]
   normals:
-    # 4 epochs of 768 images (3072 iterations; demo_480's 7 of 384 are 2688),
-    # the LR halved for the last (pix2pixHD's linear decay: quick.yaml's
-    # niter 3 would leave none of it within 4 epochs)
+    # 4 epochs of 576 images (2304 iterations; demo_480's 7 of 384 are 2688),
+    # the LR decaying linearly over the last two (pix2pixHD's decay:
+    # quick.yaml's niter 3 would leave none of it within 4 epochs)
     epochs: 4
     niter: 2
     niter_decay: 2

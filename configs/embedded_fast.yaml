@@ -14,6 +14,8 @@ _base_: demo.yaml
 
 data:
   root: "datasets/embedded_full"
+  # 768 decoded training samples (~1.7 MiB each) stay in memory
+  cache_mb: 2048
 
 train:
   base:
@@ -21,3 +23,6 @@ train:
     # epochs of 48 iterations: iterations 4512 and 5664 (72% and 91% of the
     # run, as the demo's)
     lr_steps: [94, 118]
+  fine:
+    # epochs of 192 iterations (4 images a step): iteration 960 of 1000, demo_480's
+    lr_steps: [5]

@@ -4,11 +4,11 @@
 # deterministic for its seed), print its summary, load it through the training
 # loader, train configs/demo.yaml (quick.yaml with a deeper, wider, longer
 # f_base reading a quarter of the image, 16 images a step; base -> fine ->
-# normals, about 27 minutes on 2 cores) into
+# normals, about 26 minutes on 2 cores) into
 # experiments/demo, export its deployment bundle, then reconstruct and
 # evaluate the test split (FaceScape protocol) level by level (f_base,
 # f_base + f_fine, all three) beside the mean-shape baseline.
-#   tools/demo.sh            # 960 samples at 512 px (768 / 96 / 96)
+#   tools/demo.sh            # 720 samples at 512 px (576 / 72 / 72)
 #   RAFARE_DEMO_COUNT=8 tools/demo.sh
 #   RAFARE_DEMO_TRAIN=0 tools/demo.sh   # data only
 set -euo pipefail
@@ -17,7 +17,7 @@ cd "$(dirname "$0")/.."
 
 bin=build/bin/rafare
 out=datasets/embedded
-count="${RAFARE_DEMO_COUNT:-960}"
+count="${RAFARE_DEMO_COUNT:-720}"
 if [ -f "$out/dataset.yaml" ] && grep -q "^count: $count$" "$out/dataset.yaml" &&
    grep -q "^generator_version: 3$" "$out/dataset.yaml"; then
   echo "demo: $out already holds the embedded dataset ($count samples)"

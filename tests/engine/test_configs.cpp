@@ -104,33 +104,45 @@ TEST(Configs, Demo480IsQuickWithADeeperWiderCodedLongerTruncatedBaseAndTheResidu
   EXPECT_EQ(resolve_work_dir(load("demo_480.yaml")), "experiments/demo_480");
 }
 
-// The demo is demo_480.yaml on the 960-sample embedded dataset (twice the
-// training images) in the same training time: f_base reads a quarter of the
-// image and takes 16 images a step for the same iterations, so its epochs
-// and LR steps fall at demo_480's iterations; f_fine's step falls at
-// embedded_full's iteration, and the normal nets' LR decays within their 4
-// epochs.
-TEST(Configs, DemoIsDemo480AtAQuarterImageOnTwiceTheImages) {
-  const Config old_demo = load("demo_480.yaml"), demo = load("demo.yaml"), full = load("embedded_full.yaml");
+// The demo is demo_480.yaml on the 720-sample embedded dataset (1.5 times
+// the training images) in the same training time: f_base reads a quarter of
+// the image and takes 16 images a step for the same iterations, its LR steps
+// at the same fractions of the run; f_fine's LR step falls within its run,
+// and the normal nets' LR decays within their 4 epochs.
+TEST(Configs, DemoIsDemo480AtAQuarterImageOnMoreImages) {
+  const Config old_demo = load("demo_480.yaml"), demo = load("demo.yaml");
   EXPECT_EQ(differing_keys(demo, old_demo),
             (std::set<std::string>{"data.root", "data.cache_mb", "model.base.input_downsample", "train.base.batch_size",
-                                   "train.fine.lr_steps", "train.normals.epochs", "train.normals.niter",
-                                   "train.normals.niter_decay"}));
+                                   "train.base.lr_steps", "train.fine.lr_steps", "train.normals.epochs",
+                                   "train.normals.niter", "train.normals.niter_decay"}));
   // the schema's default root: the embedded dataset tools/demo.sh makes
   EXPECT_EQ(demo.get_string("data.root"), load("quick.yaml").get_string("data.root"));
   EXPECT_EQ(demo.get_int("model.base.input_downsample"), 2 * old_demo.get_int("model.base.input_downsample"));
-  const int64_t old_images = dataset::split_sizes(480)[0], demo_images = dataset::split_sizes(960)[0];
-  const TrainConfig o = train_config_from(old_demo), d = train_config_from(demo), u = train_config_from(full);
+  const int64_t old_images = dataset::split_sizes(480)[0], demo_images = dataset::split_sizes(720)[0];
+  ASSERT_EQ(demo_images, 576);
+  // every decoded training sample fits the cache (about 1.7 MiB each at 256 px)
+  EXPECT_GE(demo.get_int("data.cache_mb"), demo_images * 17 / 10);
+  const TrainConfig o = train_config_from(old_demo), d = train_config_from(demo);
   ASSERT_EQ(d.stages.size(), 3u);
   const StageConfig &ob = o.stages[0], &db = d.stages[0];
   ASSERT_EQ(db.name, "base");
   EXPECT_EQ(db.batch_size, 2 * ob.batch_size);
   EXPECT_EQ(db.max_iters, ob.max_iters);
-  EXPECT_EQ(demo_images / db.batch_size, old_images / ob.batch_size);  // epochs of the same iterations
-  EXPECT_EQ(demo.get_int_list("train.base.lr_steps"), old_demo.get_int_list("train.base.lr_steps"));
-  ASSERT_EQ(d.stages[1].name, "fine");
-  EXPECT_EQ(demo.get_int_list("train.fine.lr_steps"), full.get_int_list("train.fine.lr_steps"));
-  EXPECT_EQ(d.stages[1].max_iters, u.stages[1].max_iters);
+  ASSERT_EQ(demo_images % db.batch_size, 0);
+  const std::vector<int64_t>& old_steps = old_demo.get_int_list("train.base.lr_steps");
+  const std::vector<int64_t>& steps = demo.get_int_list("train.base.lr_steps");
+  ASSERT_EQ(steps.size(), old_steps.size());
+  for (size_t i = 0; i < steps.size(); ++i)
+    EXPECT_NEAR(double(steps[i] * (demo_images / db.batch_size)) / db.max_iters,
+                double(old_steps[i] * (old_images / ob.batch_size)) / ob.max_iters, 0.005);
+  const StageConfig& f = d.stages[1];
+  ASSERT_EQ(f.name, "fine");
+  EXPECT_EQ(f.max_iters, o.stages[1].max_iters);
+  const std::vector<int64_t>& fine_steps = demo.get_int_list("train.fine.lr_steps");
+  ASSERT_EQ(fine_steps.size(), 1u);
+  const int64_t fine_drop = fine_steps[0] * (demo_images / f.batch_size);
+  EXPECT_LT(fine_drop, f.max_iters);
+  EXPECT_GE(fine_drop, f.max_iters * 8 / 10);
   const StageConfig& n = d.stages[2];
   ASSERT_EQ(n.name, "normals");
   EXPECT_EQ(n.max_iters, 0);
@@ -191,24 +203,30 @@ TEST(Configs, EmbeddedFullIsDemoLongOnTwiceTheImages) {
   EXPECT_EQ(resolve_work_dir(full), "experiments/embedded_full");
 }
 
-// embedded_fast.yaml is the demo on embedded_full's data (seed 7) with its
-// base trained 6250 iterations instead of 5328, the LR steps at the same
-// fractions of the run.
+// embedded_fast.yaml is the demo on embedded_full's data (seed 7, 768
+// training images) with its base trained 6250 iterations instead of 5328,
+// its LR steps at the demo's (demo_480's) fractions of the run, f_fine's at
+// embedded_full's iteration.
 TEST(Configs, EmbeddedFastIsTheDemoOnSeed7sDataTrainedLonger) {
   const Config demo = load("demo.yaml"), fast = load("embedded_fast.yaml"), full = load("embedded_full.yaml");
-  EXPECT_EQ(differing_keys(fast, demo),
-            (std::set<std::string>{"data.root", "train.base.max_iters", "train.base.lr_steps"}));
+  EXPECT_EQ(differing_keys(fast, demo), (std::set<std::string>{"data.root", "data.cache_mb", "train.base.max_iters",
+                                                                "train.base.lr_steps", "train.fine.lr_steps"}));
   EXPECT_EQ(fast.get_string("data.root"), full.get_string("data.root"));
-  const TrainConfig d = train_config_from(demo), f = train_config_from(fast);
+  EXPECT_EQ(fast.get_int_list("train.fine.lr_steps"), full.get_int_list("train.fine.lr_steps"));
+  // the LR steps at demo_480's fractions of the run (72% and 91%), as the demo's
+  const Config old_demo = load("demo_480.yaml");
+  const TrainConfig d = train_config_from(old_demo), f = train_config_from(fast);
   const StageConfig &db = d.stages[0], &fb = f.stages[0];
   ASSERT_EQ(fb.name, "base");
   EXPECT_EQ(fb.max_iters, 6250);
-  const int64_t epoch = dataset::split_sizes(960)[0] / fb.batch_size;
-  const std::vector<int64_t>& demo_steps = demo.get_int_list("train.base.lr_steps");
+  const int64_t demo_epoch = dataset::split_sizes(480)[0] / db.batch_size;
+  const int64_t fast_epoch = dataset::split_sizes(960)[0] / fb.batch_size;
+  const std::vector<int64_t>& demo_steps = old_demo.get_int_list("train.base.lr_steps");
   const std::vector<int64_t>& fast_steps = fast.get_int_list("train.base.lr_steps");
   ASSERT_EQ(fast_steps.size(), demo_steps.size());
   for (size_t i = 0; i < fast_steps.size(); ++i)
-    EXPECT_NEAR(double(fast_steps[i] * epoch) / fb.max_iters, double(demo_steps[i] * epoch) / db.max_iters, 0.005);
+    EXPECT_NEAR(double(fast_steps[i] * fast_epoch) / fb.max_iters, double(demo_steps[i] * demo_epoch) / db.max_iters,
+                0.005);
   EXPECT_EQ(resolve_work_dir(fast), "experiments/embedded_fast");
 }
 
