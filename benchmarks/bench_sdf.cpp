@@ -25,7 +25,7 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 }
 }  // namespace
 
-int main(int argc, char** argv) {
+static int run(int argc, char** argv) {
   const int threads = rafare::set_thread_count(0);
   const rafare::face::MorphableModel model(2);
   rafare::Random face_rng(1);
@@ -87,4 +87,13 @@ int main(int argc, char** argv) {
   std::printf("dense_grid_128_time %.3f s\n", dense_s);
   std::printf("dense_grid_128_rate %.3f Mpoints/s\n", dense.values.size() / dense_s / 1e6);
   return box5.size() == band.index.size() ? 0 : 1;
+}
+
+int main(int argc, char** argv) {
+  try {
+    return run(argc, argv);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_sdf: error: %s\n", e.what());
+    return 1;
+  }
 }

@@ -26,3 +26,8 @@ train:
   fine:
     # epochs of 192 iterations (4 images a step): iteration 960 of 1000, demo_480's
     lr_steps: [5]
+  normals:
+    # 4 epochs of 768 images (3072 iterations), the LR decaying linearly over
+    # the last two (the demo's niter_decay)
+    epochs: 4
+    niter: 2

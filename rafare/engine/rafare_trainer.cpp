@@ -334,6 +334,14 @@ void RafareTrainer::begin_stage() {
   // A later stage starts from the earlier stages' weights (they live in the
   // same modules) and freezes them: f_fine's released target reads f_base.
   const std::string& name = stage().name;
+  // The earlier stages' training data are done with: their loaders and
+  // datasets go, and with them their caches (decoded samples, the meshes of
+  // uniform points: gigabytes on the embedded data).
+  for (int64_t i = 0; i < stage_index(); ++i) {
+    StageData& done = *data_.at(stages()[static_cast<size_t>(i)].name);
+    done.loader.reset();
+    done.dataset.reset();
+  }
   if (extras_.dist) {
     // Every rank starts the stage from rank 0's weights and buffers (whatever
     // each loaded: a resume, --load-from, its own initialisation).

@@ -114,7 +114,7 @@ TEST(Configs, DemoIsDemo480AtAQuarterImageOnMoreImages) {
   EXPECT_EQ(differing_keys(demo, old_demo),
             (std::set<std::string>{"data.root", "data.cache_mb", "model.base.input_downsample", "train.base.batch_size",
                                    "train.base.lr_steps", "train.fine.lr_steps", "train.normals.epochs",
-                                   "train.normals.niter", "train.normals.niter_decay"}));
+                                   "train.normals.niter_decay"}));
   // the schema's default root: the embedded dataset tools/demo.sh makes
   EXPECT_EQ(demo.get_string("data.root"), load("quick.yaml").get_string("data.root"));
   EXPECT_EQ(demo.get_int("model.base.input_downsample"), 2 * old_demo.get_int("model.base.input_downsample"));
@@ -209,8 +209,9 @@ TEST(Configs, EmbeddedFullIsDemoLongOnTwiceTheImages) {
 // embedded_full's iteration.
 TEST(Configs, EmbeddedFastIsTheDemoOnSeed7sDataTrainedLonger) {
   const Config demo = load("demo.yaml"), fast = load("embedded_fast.yaml"), full = load("embedded_full.yaml");
-  EXPECT_EQ(differing_keys(fast, demo), (std::set<std::string>{"data.root", "data.cache_mb", "train.base.max_iters",
-                                                                "train.base.lr_steps", "train.fine.lr_steps"}));
+  EXPECT_EQ(differing_keys(fast, demo),
+            (std::set<std::string>{"data.root", "data.cache_mb", "train.base.max_iters", "train.base.lr_steps",
+                                   "train.fine.lr_steps", "train.normals.epochs", "train.normals.niter"}));
   EXPECT_EQ(fast.get_string("data.root"), full.get_string("data.root"));
   EXPECT_EQ(fast.get_int_list("train.fine.lr_steps"), full.get_int_list("train.fine.lr_steps"));
   // the LR steps at demo_480's fractions of the run (72% and 91%), as the demo's
