@@ -84,7 +84,8 @@ struct PairDatasetOptions {
   // distance structures (about 10 MB for the embedded faces' 24160
   // triangles) are built on first use and kept, shared by all copies and
   // workers, until this many MiB are used; the samples beyond the budget
-  // build theirs again at every use (about 50 ms each for the embedded faces).
+  // build theirs again at every use (keeping none made the demo's f_base
+  // step 2.3x as long, at a quarter of the memory).
   // The points and distances are the same either way. -1: no budget (every
   // sample's is kept: memory grows with the dataset); 0: none kept.
   TORCH_ARG(int64_t, mesh_cache_mb) = -1;
