@@ -76,3 +76,10 @@ if(NOT RAFARE_SANITIZE)
   set_tests_properties(corpus.malformed_inputs PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900
                        ENVIRONMENT "RAFARE_CORPUS_CASES=91")
 endif()
+
+# tools/ratio_spread.py (how a dataset's CD ratio moves with
+# its draw of images) on results.csv files with known answers.
+if(NOT RAFARE_SANITIZE)
+  add_test(NAME tools.ratio_spread COMMAND ${PROJECT_SOURCE_DIR}/tests/tools/ratio_spread.sh)
+  set_tests_properties(tools.ratio_spread PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
+endif()
