@@ -56,6 +56,7 @@ RANDOM=$seed
 
 args=(--config configs/quick.yaml "data.root=$work/ds" data.resolution=64 data.num_workers=2
       model.normals.resolution=64 train.base.max_iters=60 train.fine.max_iters=40 train.normals.max_iters=100
+      train.normals.niter=25
       train.base.batch_size=2 train.fine.batch_size=2 train.checkpoint_period=5 train.val_period=10
       train.keep_checkpoints=0 train.log_period=1 runtime.deterministic=true)
 total=200

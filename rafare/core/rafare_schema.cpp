@@ -137,6 +137,23 @@ void declare_stage_keys(Schema& s, const std::string& stage, const std::string& 
         for (size_t i = 1; i < steps.size(); ++i)
           if (steps[i] <= steps[i - 1])
             throw Error("key '" + p + "lr_steps' = " + value_to_string(steps) + ": expected increasing epochs");
+      })
+      .add_check(p + "epochs within niter + niter_decay", [p](const Config& c) {
+        // pix2pixHD's decay reaches LR 0 after niter + niter_decay epochs: more
+        // epochs would train without changing a weight. A max_iters stage is
+        // checked by the trainer, which knows the batches per epoch.
+        if (!c.get_bool(p + "enabled") || c.get_string(p + "schedule") != "linear_decay" ||
+            c.get_int(p + "max_iters") > 0)
+          return;
+        const int64_t epochs = c.get_int(p + "epochs"), niter = c.get_int(p + "niter"),
+                      decay = c.get_int(p + "niter_decay");
+        if (epochs > niter + decay)
+          throw Error("key '" + p + "epochs' = " + std::to_string(epochs) + " is more than '" + p + "niter' + '" + p +
+                      "niter_decay' = " + std::to_string(niter) + " + " + std::to_string(decay) + " = " +
+                      std::to_string(niter + decay) + ": the linear_decay LR is 0 from epoch " +
+                      std::to_string(niter + decay + 1) + " on, so the last " + std::to_string(epochs - niter - decay) +
+                      " epoch(s) would change no weight; raise niter (epochs at the full LR) or niter_decay, or "
+                      "lower epochs");
       });
 }
 

@@ -73,6 +73,27 @@ double LrSchedule::lr_at(int64_t iteration, int64_t iters_per_epoch) const {
   return p.lr;
 }
 
+int64_t LrSchedule::epochs_with_lr() const {
+  const auto& p = options_;
+  return p.kind == LrScheduleKind::kLinearDecay ? p.niter + p.niter_decay : -1;
+}
+
+void LrSchedule::check_covers(int64_t iterations, int64_t iters_per_epoch, const std::string& prefix) const {
+  const int64_t limit = epochs_with_lr();
+  if (limit < 0 || iterations < 1 || iters_per_epoch < 1) return;
+  const int64_t epochs = (iterations + iters_per_epoch - 1) / iters_per_epoch;
+  if (epochs <= limit) return;
+  const auto& p = options_;
+  const int64_t dead = iterations - limit * iters_per_epoch;
+  throw Error(prefix + "*: the stage runs " + std::to_string(epochs) + " epochs (" + std::to_string(iterations) +
+              " iterations of " + std::to_string(iters_per_epoch) + " per epoch), but its linear_decay LR is 0 after " +
+              prefix + "niter + " + prefix + "niter_decay = " + std::to_string(p.niter) + " + " +
+              std::to_string(p.niter_decay) + " = " + std::to_string(limit) + " epochs, so its last " +
+              std::to_string(dead) + " iterations would change no weight; raise " + prefix + "niter (epochs at the "
+              "full LR) or " + prefix + "niter_decay, or train at most " + std::to_string(limit) + " epochs (" +
+              std::to_string(limit * iters_per_epoch) + " iterations)");
+}
+
 std::map<std::string, double> LrSchedule::state() const {
   const auto& p = options_;
   std::map<std::string, double> s{{"kind", static_cast<double>(p.kind)}, {"lr", p.lr}};

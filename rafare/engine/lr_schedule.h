@@ -60,6 +60,17 @@ class LrSchedule {
 
   const LrScheduleOptions& options() const { return options_; }
 
+  // The number of epochs this schedule trains at a non-zero LR: niter +
+  // niter_decay for linear_decay (from then on lr_at is 0), -1 (no end) for
+  // the others.
+  int64_t epochs_with_lr() const;
+  // Throws rafare::Error when a stage of `iterations` iterations of
+  // `iters_per_epoch` each runs into epochs at LR 0 (linear_decay past niter +
+  // niter_decay), where it would only repeat forward and backward passes
+  // without changing a weight. `prefix` is the stage's config prefix
+  // ("train.normals."), named in the message with the keys to change.
+  void check_covers(int64_t iterations, int64_t iters_per_epoch, const std::string& prefix) const;
+
   // The parameters as key/value pairs ("kind" as its index, "lr_steps.N" per
   // step), for checkpoints.
   std::map<std::string, double> state() const;

@@ -151,6 +151,7 @@ RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
     stage.name = sc.name;
     stage.iters_per_epoch = ipe;
     stage.max_iters = sc.iterations(ipe);
+    LrSchedule(sc.schedule).check_covers(stage.max_iters, ipe, "train." + sc.name + ".");
     if (sc.name == "base") {
       stage.optimizers.push_back({"net", make_optimizer(sc, parameters_of({base_net()})), LrSchedule(sc.schedule)});
     } else if (sc.name == "fine") {

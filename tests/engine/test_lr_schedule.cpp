@@ -89,6 +89,30 @@ TEST(LrSchedule, Pix2PixHDLinearDecay) {
   EXPECT_EQ(s.lr_at(100 * ipe + 1, ipe), s.lr_at(100 * ipe + 2, ipe));  // constant within an epoch
 }
 
+// A stage that runs past niter + niter_decay would train at LR 0 (the
+// weights never change), so it is refused: exactly the first iteration past
+// the last epoch with a non-zero LR is too many.
+TEST(LrSchedule, ALinearDecayStagePastItsLastEpochIsRefused) {
+  LrScheduleOptions o;
+  o.kind = LrScheduleKind::kLinearDecay;
+  o.lr = 2e-4;
+  o.niter = 3;
+  o.niter_decay = 2;
+  const LrSchedule s(o);
+  const int64_t ipe = 576;
+  EXPECT_EQ(s.epochs_with_lr(), 5);
+  EXPECT_GT(s.lr_at(5 * ipe - 1, ipe), 0.0);  // the last iteration allowed still learns
+  EXPECT_EQ(s.lr_at(5 * ipe, ipe), 0.0);      // the first refused one would not
+  EXPECT_NO_THROW(s.check_covers(5 * ipe, ipe, "train.normals."));
+  expect_mentions(error_of([&] { s.check_covers(5 * ipe + 1, ipe, "train.normals."); }),
+                  {"train.normals.niter + train.normals.niter_decay = 3 + 2 = 5 epochs", "6 epochs",
+                   "2881 iterations of 576", "last 1 iterations", "at most 5 epochs (2880 iterations)"});
+  expect_mentions(error_of([&] { s.check_covers(7 * ipe, ipe, "train.normals."); }), {"7 epochs", "last 1152"});
+  // the other kinds have no end
+  EXPECT_EQ(paper_base().epochs_with_lr(), -1);
+  EXPECT_NO_THROW(paper_base().check_covers(1000000, 1, "train.base."));
+}
+
 TEST(LrSchedule, ConstantAndBadParameters) {
   LrScheduleOptions o;
   o.lr = 0.3;
@@ -192,6 +216,19 @@ TEST(TrainConfig, OverridesAndErrors) {
                   {"train.base.lr_steps", "increasing"});
   expect_mentions(error_of([&] { load_config(f, {"train.normals.betas=[0.5]"}, rafare_schema()); }),
                   {"train.normals.betas", "exactly 2"});
+  // epochs past pix2pixHD's niter + niter_decay: refused when the config is
+  // read (a max_iters stage by the trainer, which knows its epochs' length)
+  expect_mentions(error_of([&] {
+                    load_config(f, {"train.normals.epochs=7", "train.normals.niter=3", "train.normals.niter_decay=2"},
+                                rafare_schema());
+                  }),
+                  {"train.normals.epochs' = 7", "'train.normals.niter' + 'train.normals.niter_decay' = 3 + 2 = 5",
+                   "from epoch 6 on", "last 2 epoch(s)"});
+  EXPECT_NO_THROW(load_config(
+      f, {"train.normals.epochs=5", "train.normals.niter=3", "train.normals.niter_decay=2"}, rafare_schema()));
+  EXPECT_NO_THROW(load_config(f, {"train.normals.epochs=7", "train.normals.niter=3", "train.normals.niter_decay=2",
+                                  "train.normals.enabled=false"},
+                              rafare_schema()));
   expect_mentions(error_of([&] {
                     train_config_from(load_config(f, {"train.base.enabled=false", "train.normals.enabled=false"},
                                                   rafare_schema()));

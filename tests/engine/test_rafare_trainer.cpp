@@ -201,6 +201,31 @@ TEST(RafareTrainer, AnAccumulationThatDoesNotDivideTheBatchIsAnErrorNamingTheKey
   }
 }
 
+// train.normals.max_iters past niter + niter_decay epochs of the training
+// split would train its last iterations at LR 0: refused before any step,
+// naming the keys and the largest useful count.
+TEST(RafareTrainer, NormalsIterationsPastTheLinearDecayAreAnErrorNamingTheKeys) {
+  rafare::testing::TempDir work("rafare_trainer_lr_zero");
+  // 4 training samples at batch 1: 4 iterations per epoch, LR 0 after 3 + 2 epochs
+  const std::vector<std::string> o{"train.base.enabled=false", "train.fine.enabled=false", "train.normals.niter=3",
+                                   "train.normals.niter_decay=2"};
+  auto with = [&](std::vector<std::string> extra) {
+    extra.insert(extra.begin(), o.begin(), o.end());
+    return quick(work.path("w"), extra);
+  };
+  try {
+    RafareTrainer t(with({"train.normals.max_iters=21"}), quiet());
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("train.normals.niter + train.normals.niter_decay = 3 + 2 = 5 epochs"), std::string::npos) << m;
+    EXPECT_NE(m.find("6 epochs (21 iterations of 4 per epoch)"), std::string::npos) << m;
+    EXPECT_NE(m.find("at most 5 epochs (20 iterations)"), std::string::npos) << m;
+  }
+  EXPECT_FALSE(fs::exists(work.path("w/checkpoints")));
+  EXPECT_NO_THROW(RafareTrainer(with({"train.normals.max_iters=20"}), quiet()));
+}
+
 // A NaN or Inf loss in any stage of the real trainer stops the run at once,
 // naming stage, iteration and loss; the last good checkpoint and `last` stay.
 TEST(RafareTrainer, ANonFiniteLossInAnyStageStopsAndKeepsTheLastGoodCheckpoint) {
