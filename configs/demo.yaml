@@ -36,9 +36,13 @@ train:
     # (demo_480's 960 is no epoch's end here)
     lr_steps: [6]
   normals:
-    # 5 epochs of 576 images (2880 iterations; demo_480's 7 of 384 are 2688),
-    # the LR decaying linearly over the last two (pix2pixHD's decay). With 4
-    # epochs (2304 iterations) the front net measured 12.3 degrees on the
-    # test split, past issue 11's 12.
-    epochs: 5
-    niter_decay: 2
+    # 7 epochs of 576 images (4032 iterations), the LR constant for 4 and
+    # decaying linearly over the last 3 (pix2pixHD's schedule, which is 0
+    # from epoch niter + niter_decay on). With 5 epochs (niter 3 + 2) the
+    # front net measured 10.9, 11.4 and 13.0 degrees on the test split for
+    # training seeds 0, 1, 2, past issue 11's 12 for the third; with 7, the
+    # third's val split measured 10.8 against 13.0
+    # (experiments/ablation/diagnostics.md, "The nets' epochs").
+    epochs: 7
+    niter: 4
+    niter_decay: 3

@@ -108,12 +108,13 @@ TEST(Configs, Demo480IsQuickWithADeeperWiderCodedLongerTruncatedBaseAndTheResidu
 // the training images) in the same training time: f_base reads a quarter of
 // the image and takes 16 images a step for the same iterations, its LR steps
 // at the same fractions of the run; f_fine's LR step falls within its run,
-// and the normal nets' LR decays within their 4 epochs.
+// and the normal nets' 7 epochs are pix2pixHD's whole schedule (4 at the LR,
+// 3 decaying; none at LR 0).
 TEST(Configs, DemoIsDemo480AtAQuarterImageOnMoreImages) {
   const Config old_demo = load("demo_480.yaml"), demo = load("demo.yaml");
   EXPECT_EQ(differing_keys(demo, old_demo),
             (std::set<std::string>{"data.root", "data.cache_mb", "model.base.input_downsample", "train.base.batch_size",
-                                   "train.base.lr_steps", "train.fine.lr_steps", "train.normals.epochs",
+                                   "train.base.lr_steps", "train.fine.lr_steps", "train.normals.niter",
                                    "train.normals.niter_decay"}));
   // the schema's default root: the embedded dataset tools/demo.sh makes
   EXPECT_EQ(demo.get_string("data.root"), load("quick.yaml").get_string("data.root"));
@@ -150,6 +151,9 @@ TEST(Configs, DemoIsDemo480AtAQuarterImageOnMoreImages) {
   const LrSchedule schedule(n.schedule);
   EXPECT_LT(schedule.lr_at(last, per_epoch), schedule.lr_at(0, per_epoch));
   EXPECT_GT(schedule.lr_at(last, per_epoch), 0.0);
+  EXPECT_EQ(n.epochs, 7);
+  EXPECT_EQ(schedule.epochs_with_lr(), n.epochs);
+  EXPECT_EQ(demo.get_int("train.normals.niter"), 4);
   EXPECT_EQ(resolve_work_dir(demo), "experiments/demo");
 }
 
