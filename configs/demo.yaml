@@ -38,11 +38,11 @@ train:
   normals:
     # 7 epochs of 576 images (4032 iterations), the LR constant for 4 and
     # decaying linearly over the last 3 (pix2pixHD's schedule, which is 0
-    # from epoch niter + niter_decay on). With 5 epochs (niter 3 + 2) the
-    # front net measured 10.9, 11.4 and 13.0 degrees on the test split for
-    # training seeds 0, 1, 2, past issue 11's 12 for the third; with 7, the
-    # third's val split measured 10.8 against 13.0
-    # (experiments/ablation/diagnostics.md, "The nets' epochs").
+    # from epoch niter + niter_decay on). The front net on the test split,
+    # training seeds 0, 1, 2: 9.4, 9.6, 10.8 degrees; with 5 epochs (niter
+    # 3 + 2) 10.9, 11.4, 13.0, past issue 11's 12 for the third. The two
+    # epochs cost 2.2 min (experiments/ablation/diagnostics.md, "The normal
+    # nets' 7 epochs").
     epochs: 7
     niter: 4
     niter_decay: 3

@@ -4,7 +4,7 @@
 # deterministic for its seed), print its summary, load it through the training
 # loader, train configs/demo.yaml (quick.yaml with a deeper, wider, longer
 # f_base reading a quarter of the image, 16 images a step; base -> fine ->
-# normals, about 26 minutes on 2 cores) into
+# normals, about 28 minutes on 2 cores) into
 # experiments/demo, export its deployment bundle, then reconstruct and
 # evaluate the test split (FaceScape protocol) level by level (f_base,
 # f_base + f_fine, all three) beside the mean-shape baseline.
