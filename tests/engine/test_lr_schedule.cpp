@@ -30,6 +30,15 @@ LrSchedule paper_base() {  // FACTS: 1e-4 -> 1e-3 over epoch 0, x0.1 at epoch 10
   return LrSchedule(o);
 }
 
+LrSchedule pix2pixhd(int64_t niter, int64_t niter_decay) {  // Adam 2e-4, constant then linear to 0
+  LrScheduleOptions o;
+  o.kind = LrScheduleKind::kLinearDecay;
+  o.lr = 2e-4;
+  o.niter = niter;
+  o.niter_decay = niter_decay;
+  return LrSchedule(o);
+}
+
 TEST(LrSchedule, WarmupIsLinearByIteration) {
   const LrSchedule s = paper_base();
   const int64_t ipe = 100;
@@ -71,12 +80,7 @@ TEST(LrSchedule, FractionalWarmup) {
 }
 
 TEST(LrSchedule, Pix2PixHDLinearDecay) {
-  LrScheduleOptions o;
-  o.kind = LrScheduleKind::kLinearDecay;
-  o.lr = 2e-4;
-  o.niter = 100;
-  o.niter_decay = 100;
-  const LrSchedule s(o);
+  const LrSchedule s = pix2pixhd(100, 100);
   const int64_t ipe = 3;
   EXPECT_DOUBLE_EQ(s.lr_at(0, ipe), 2e-4);
   EXPECT_DOUBLE_EQ(s.lr_at(100 * ipe + 2, ipe), 2e-4);  // epoch 100 (0-based) still the base LR
@@ -93,12 +97,7 @@ TEST(LrSchedule, Pix2PixHDLinearDecay) {
 // weights never change), so it is refused: exactly the first iteration past
 // the last epoch with a non-zero LR is too many.
 TEST(LrSchedule, ALinearDecayStagePastItsLastEpochIsRefused) {
-  LrScheduleOptions o;
-  o.kind = LrScheduleKind::kLinearDecay;
-  o.lr = 2e-4;
-  o.niter = 3;
-  o.niter_decay = 2;
-  const LrSchedule s(o);
+  const LrSchedule s = pix2pixhd(3, 2);
   const int64_t ipe = 576;
   EXPECT_EQ(s.epochs_with_lr(), 5);
   EXPECT_GT(s.lr_at(5 * ipe - 1, ipe), 0.0);  // the last iteration allowed still learns
