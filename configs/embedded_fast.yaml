@@ -27,7 +27,10 @@ train:
     # epochs of 192 iterations (4 images a step): iteration 960 of 1000, demo_480's
     lr_steps: [5]
   normals:
-    # 4 epochs of 768 images (3072 iterations), the LR decaying linearly over
-    # the last two (the demo's niter_decay)
+    # 4 epochs of 768 images (3072 iterations), the last at half the LR
+    # (pix2pixHD's linear decay with niter 2 + niter_decay 2), as measured.
+    # All three keys are pinned: the demo's own schedule has changed since,
+    # and an inherited niter_decay (3 since 2026-12-24) would be another run.
     epochs: 4
     niter: 2
+    niter_decay: 2

@@ -215,8 +215,23 @@ TEST(Configs, EmbeddedFastIsTheDemoOnSeed7sDataTrainedLonger) {
   const Config demo = load("demo.yaml"), fast = load("embedded_fast.yaml"), full = load("embedded_full.yaml");
   EXPECT_EQ(differing_keys(fast, demo),
             (std::set<std::string>{"data.root", "data.cache_mb", "train.base.max_iters", "train.base.lr_steps",
-                                   "train.fine.lr_steps", "train.normals.epochs", "train.normals.niter"}));
+                                   "train.fine.lr_steps", "train.normals.epochs", "train.normals.niter",
+                                   "train.normals.niter_decay"}));
   EXPECT_EQ(fast.get_string("data.root"), full.get_string("data.root"));
+  // the nets' schedule it was measured with (2026-12-24): 4 epochs, 3 at the
+  // LR and the last at half of it, whatever the demo's own becomes
+  EXPECT_EQ(fast.get_int("train.normals.epochs"), 4);
+  EXPECT_EQ(fast.get_int("train.normals.niter"), 2);
+  EXPECT_EQ(fast.get_int("train.normals.niter_decay"), 2);
+  {
+    const StageConfig& n = train_config_from(fast).stages.back();
+    ASSERT_EQ(n.name, "normals");
+    const int64_t per_epoch = dataset::split_sizes(960)[0] / n.batch_size, last = n.iterations(per_epoch) - 1;
+    EXPECT_EQ(last + 1, 3072);
+    const LrSchedule schedule(n.schedule);
+    EXPECT_DOUBLE_EQ(schedule.lr_at(last, per_epoch), 0.5 * schedule.lr_at(0, per_epoch));
+    EXPECT_DOUBLE_EQ(schedule.lr_at(3 * per_epoch - 1, per_epoch), schedule.lr_at(0, per_epoch));
+  }
   EXPECT_EQ(fast.get_int_list("train.fine.lr_steps"), full.get_int_list("train.fine.lr_steps"));
   // the LR steps at demo_480's fractions of the run (72% and 91%), as the demo's
   const Config old_demo = load("demo_480.yaml");
