@@ -21,6 +21,9 @@ int run_make_dataset(int argc, char** argv) {
   app.add_option("--band", o.band, "narrow band |d| < band (cube units)")->capture_default_str();
   app.add_option("--points", o.points, "SDF samples per mesh")->capture_default_str();
   app.add_option("--seed", o.seed, "random seed (same seed, same bytes)")->capture_default_str();
+  app.add_option("--holdout", o.holdout,
+                 "fraction of the samples in each of the val and test splits, the last ones by index (0.1: 80/10/10)")
+      ->capture_default_str();
   app.add_option("--jobs", o.jobs, "samples made in parallel (0 = all cores)")->capture_default_str();
   app.add_option("--subdivision", o.subdivision, "Loop subdivision levels of the head (2: ~30k triangles)")
       ->capture_default_str();

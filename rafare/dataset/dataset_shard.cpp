@@ -43,7 +43,8 @@ std::string replace_all(std::string s, const std::string& from, const std::strin
 // Splits, report and dataset.yaml of the whole set of samples.
 void write_whole(const std::string& root, const std::string& yaml_template,
                  const std::vector<std::pair<int, std::string>>& samples, const std::string& report_name,
-                 const std::string& report_header, const std::vector<std::pair<int, std::string>>& report_rows) {
+                 const std::string& report_header, const std::vector<std::pair<int, std::string>>& report_rows,
+                 double holdout) {
   std::vector<std::string> ids;
   for (const auto& [i, id] : samples) ids.push_back(id);
   if (!report_name.empty()) {
@@ -51,7 +52,7 @@ void write_whole(const std::string& root, const std::string& yaml_template,
     for (const auto& [i, line] : report_rows) csv += line;
     write_file_atomically((fs::path(root) / report_name).string(), csv);
   }
-  const std::array<int, 3> splits = write_splits(root, ids);
+  const std::array<int, 3> splits = write_splits(root, ids, holdout);
   std::string yaml = replace_all(yaml_template, "@COUNT@", std::to_string(ids.size()));
   yaml = replace_all(yaml, "@TRAIN@", std::to_string(splits[0]));
   yaml = replace_all(yaml, "@VAL@", std::to_string(splits[1]));
@@ -63,13 +64,14 @@ void write_whole(const std::string& root, const std::string& yaml_template,
 
 void write_dataset_parts(const DatasetParts& p, const Shard& shard) {
   if (shard.whole()) {
-    write_whole(p.root, p.yaml_template, p.samples, p.report_name, p.report_header, p.report_rows);
+    write_whole(p.root, p.yaml_template, p.samples, p.report_name, p.report_header, p.report_rows, p.holdout);
     return;
   }
   YAML::Emitter e;
   e << YAML::BeginMap;
   e << YAML::Key << "shard" << YAML::Value << shard.str();
   e << YAML::Key << "writer" << YAML::Value << p.writer;
+  e << YAML::Key << "holdout" << YAML::Value << p.holdout;
   e << YAML::Key << "samples" << YAML::Value << YAML::BeginSeq;
   for (const auto& [i, id] : p.samples)
     e << YAML::Flow << YAML::BeginSeq << i << YAML::DoubleQuoted << id << YAML::EndSeq;
@@ -95,6 +97,7 @@ struct Part {
   Shard shard;
   std::string writer, yaml_template, report_name, report_header;
   std::vector<std::pair<int, std::string>> samples, report_rows;
+  double holdout = kDefaultHoldout;
 };
 
 Part read_part(const std::string& dir) {
@@ -111,6 +114,9 @@ Part read_part(const std::string& dir) {
     const YAML::Node n = YAML::LoadFile(file.string());
     p.shard = parse_shard(n["shard"].as<std::string>(), file.string() + ": shard");
     p.writer = n["writer"].as<std::string>();
+    // (parts written before the option have none: the default split)
+    if (n["holdout"]) p.holdout = n["holdout"].as<double>();
+    if (const std::string e = holdout_error(p.holdout, file.string() + ": holdout"); !e.empty()) throw Error(e);
     p.yaml_template = n["dataset_yaml"].as<std::string>();
     p.report_name = n["report_name"].as<std::string>();
     p.report_header = n["report_header"].as<std::string>();
@@ -139,10 +145,10 @@ MergeSummary merge_datasets(const std::string& out, const std::vector<std::strin
     if (!by_index.emplace(p.shard.index, &p).second)
       throw Error("merge-datasets: shard " + p.shard.str() + " is given twice ('" + by_index[p.shard.index]->dir +
                   "' and '" + p.dir + "')");
-    if (p.yaml_template != parts[0].yaml_template || p.writer != parts[0].writer ||
+    if (p.yaml_template != parts[0].yaml_template || p.writer != parts[0].writer || p.holdout != parts[0].holdout ||
         p.report_header != parts[0].report_header || p.report_name != parts[0].report_name)
       throw Error("merge-datasets: '" + p.dir + "' was made with other settings than '" + parts[0].dir +
-                  "' (their shard.yaml dataset_yaml differ): parts of one dataset need the same command but --shard");
+                  "' (their shard.yaml dataset_yaml or holdout differ): parts of one dataset need the same command but --shard");
     for (const auto& [i, id] : p.samples) {
       if (!p.shard.has(i))
         throw Error("merge-datasets: '" + p.dir + "' lists sample " + std::to_string(i) + ", which is not in shard " +
@@ -177,7 +183,8 @@ MergeSummary merge_datasets(const std::string& out, const std::vector<std::strin
       fs::remove_all(to);
       fs::rename(tmp, to);
     }
-  write_whole(out, parts[0].yaml_template, samples, parts[0].report_name, parts[0].report_header, rows);
+  write_whole(out, parts[0].yaml_template, samples, parts[0].report_name, parts[0].report_header, rows,
+              parts[0].holdout);
   return {static_cast<int>(parts.size()), static_cast<int>(samples.size())};
 }
 

@@ -11,6 +11,8 @@
 #include <utility>
 #include <vector>
 
+#include "rafare/dataset/sample_folders.h"
+
 namespace rafare::dataset {
 
 struct Shard {
@@ -35,6 +37,7 @@ struct DatasetParts {
   std::string report_name;    // "" or a per-index CSV report (synthesis_report.csv)
   std::string report_header;  // its header line, with "\n"
   std::vector<std::pair<int, std::string>> report_rows;  // (index, line with "\n") of the indices attempted
+  double holdout = kDefaultHoldout;  // the val and the test split's fraction (sample_folders.h split_sizes)
 };
 
 // A whole dataset: root/splits/*.txt, the report and dataset.yaml (last).

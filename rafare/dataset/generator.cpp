@@ -51,6 +51,8 @@ void validate(const GeneratorOptions& o) {
   need(o.grid >= 16 && o.grid <= 1024, "make-dataset: --grid " + std::to_string(o.grid) + " (expected 16..1024)");
   need(o.band > 0 && o.band <= 1, "make-dataset: --band " + std::to_string(o.band) + " (expected in (0, 1])");
   need(o.points >= 1, "make-dataset: --points " + std::to_string(o.points) + " (expected >= 1)");
+  const std::string holdout = holdout_error(o.holdout, "make-dataset: --holdout");
+  need(holdout.empty(), holdout);
   need(o.jobs >= 0, "make-dataset: --jobs " + std::to_string(o.jobs) + " (expected >= 0; 0 = all cores)");
   need(o.subdivision >= 0 && o.subdivision <= 4,
        "make-dataset: subdivision " + std::to_string(o.subdivision) + " (expected 0..4)");
@@ -143,15 +145,20 @@ StageTimes make_dataset(const GeneratorOptions& o, const std::function<void(int,
           return sample_id(i);
         },
         progress, o.shard.index, o.shard.count);
+    // (a holdout line only where it is not the default, so that datasets made
+    // before the option keep their bytes)
+    char holdout[64] = "";
+    if (o.holdout != kDefaultHoldout) std::snprintf(holdout, sizeof holdout, "holdout: %.10g\n", o.holdout);
     char yaml[1024];
     std::snprintf(yaml, sizeof yaml,
                   "# Written by `rafare make-dataset`; layout in datasets/README.md.\n"
                   "generator: rafare-embedded\ngenerator_version: %d\ncount: @COUNT@\nresolution: %d\ngrid: %d\n"
                   "band: %.10g\npoints: %d\nseed: %llu\nsubdivision: %d\nmax_yaw: %.10g\nmax_pitch: %.10g\n"
-                  "max_roll: %.10g\nsplits: {train: @TRAIN@, val: @VAL@, test: @TEST@}\n",
+                  "max_roll: %.10g\n%ssplits: {train: @TRAIN@, val: @VAL@, test: @TEST@}\n",
                   kGeneratorVersion, o.resolution, o.grid, o.band, o.points, static_cast<unsigned long long>(o.seed),
-                  o.subdivision, o.max_yaw, o.max_pitch, o.max_roll);
+                  o.subdivision, o.max_yaw, o.max_pitch, o.max_roll, holdout);
     DatasetParts parts;
+    parts.holdout = o.holdout;
     parts.root = tmp.string();
     parts.writer = "make-dataset";
     parts.yaml_template = yaml;

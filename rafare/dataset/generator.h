@@ -22,6 +22,7 @@ struct GeneratorOptions {
   int grid = 256;           // SDF grid resolution R
   double band = 0.04;       // |d| < band nodes are sampled (cube units)
   int points = 50000;       // SDF samples per mesh (all band nodes if fewer)
+  double holdout = kDefaultHoldout;  // val and test each hold this fraction (sample_folders.h split_sizes)
   uint64_t seed = 0;
   int jobs = 0;             // parallel samples; 0 = all cores
   int subdivision = 2;      // Loop levels of the head template (2: ~30k triangles)

@@ -6,9 +6,11 @@
 #include <exception>
 #include <filesystem>
 #include <mutex>
+#include <sstream>
 #include <thread>
 
 #include "rafare/core/atomic_file.h"
+#include "rafare/core/error.h"
 
 namespace fs = std::filesystem;
 
@@ -75,15 +77,26 @@ std::vector<std::string> make_samples_in_parallel(const std::string& samples_dir
   return made;
 }
 
-std::array<int, 3> split_sizes(int count) {
-  const int n_test = count >= 3 ? std::max(1, static_cast<int>(std::lround(0.1 * count))) : 0;
+std::string holdout_error(double holdout, const std::string& option) {
+  if (holdout > 0 && holdout <= 0.4) return "";
+  std::ostringstream m;
+  m << option << " " << holdout
+    << " (expected a fraction in (0, 0.4]: val and test each hold that fraction of the samples; 0.1 gives 80 / 10 / 10)";
+  return m.str();
+}
+
+std::array<int, 3> split_sizes(int count, double holdout) {
+  if (const std::string e = holdout_error(holdout, "split holdout"); !e.empty()) throw Error(e);
+  // (count - 1) / 2 keeps a training sample at any holdout
+  const int n_test =
+      count >= 3 ? std::clamp(static_cast<int>(std::lround(holdout * count)), 1, (count - 1) / 2) : 0;
   const int n_val = n_test;
   return {count - n_val - n_test, n_val, n_test};
 }
 
-std::array<int, 3> write_splits(const std::string& root, const std::vector<std::string>& ids) {
+std::array<int, 3> write_splits(const std::string& root, const std::vector<std::string>& ids, double holdout) {
   const int count = static_cast<int>(ids.size());
-  const std::array<int, 3> sizes = split_sizes(count);
+  const std::array<int, 3> sizes = split_sizes(count, holdout);
   std::string train, val, test;
   for (int i = 0; i < count; ++i) {
     std::string& s = i >= count - sizes[2] ? test : (i >= sizes[0] ? val : train);

@@ -24,12 +24,19 @@ std::vector<std::string> make_samples_in_parallel(const std::string& samples_dir
                                                   const std::function<void(int, int)>& progress = {},
                                                   int shard_index = 0, int shard_count = 1);
 
-// The split rule of every rafare writer: the last 10% of `ids` (at least one
-// when there are three or more) is test, the 10% before it val, the rest
-// train. Returns the sizes {train, val, test}.
-std::array<int, 3> split_sizes(int count);
+// The split rule of every rafare writer: the last `holdout` of the ids
+// (rounded; at least one when there are three or more, at most (count - 1)
+// / 2 so that one is left to train on) is test, as many before it val, the
+// rest train. holdout in (0, 0.4]; 0.1 is 80 / 10 / 10. Returns the sizes
+// {train, val, test}. Throws rafare::Error for a holdout out of range.
+constexpr double kDefaultHoldout = 0.1;
+std::array<int, 3> split_sizes(int count, double holdout = kDefaultHoldout);
+// The error for a holdout outside (0, 0.4], naming `option` and the value, or
+// none (an empty string) when it is in range.
+std::string holdout_error(double holdout, const std::string& option);
 
 // Writes root/splits/{train,val,test}.txt atomically by that rule.
-std::array<int, 3> write_splits(const std::string& root, const std::vector<std::string>& ids);
+std::array<int, 3> write_splits(const std::string& root, const std::vector<std::string>& ids,
+                                double holdout = kDefaultHoldout);
 
 }  // namespace rafare::dataset

@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 
 #include "rafare/dataset/generator.h"
 #include "tests/expect_error.h"
@@ -70,6 +72,29 @@ TEST(DatasetShard, ThreePartsMergedAreTheSingleRunByteForByte) {
   merge_datasets(dir.path("moved"), {dir.path("m0"), dir.path("m1"), dir.path("m2")}, true);
   rafare::testing::expect_same_files(dir.path("single"), dir.path("moved"));
   EXPECT_FALSE(fs::exists(dir.path("m1/samples/000001")));
+}
+
+// --holdout travels in shard.yaml: the merged parts split as the single run
+// does, and parts of different holdouts do not merge.
+TEST(DatasetShard, PartsKeepTheirHoldout) {
+  rafare::testing::TempDir dir("rafare_shard_holdout");
+  auto single = tiny(dir.path("single"));
+  single.holdout = 0.3;
+  make_dataset(single);
+  std::ifstream yaml(dir.path("single/dataset.yaml"));
+  const std::string text((std::istreambuf_iterator<char>(yaml)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("holdout: 0.3\nsplits: {train: 3, val: 2, test: 2}\n"), std::string::npos) << text;
+  for (int k = 0; k < 2; ++k) {
+    auto part = tiny(dir.path("part" + std::to_string(k)), std::to_string(k) + "/2");
+    part.holdout = 0.3;
+    make_dataset(part);
+  }
+  merge_datasets(dir.path("merged"), {dir.path("part0"), dir.path("part1")});
+  rafare::testing::expect_same_files(dir.path("single"), dir.path("merged"));
+  make_dataset(tiny(dir.path("plain1"), "1/2"));
+  expect_mentions(error_of([&] { merge_datasets(dir.path("out"), {dir.path("part0"), dir.path("plain1")}); }),
+                  {dir.path("plain1"), "made with other settings", "holdout"});
+  EXPECT_FALSE(std::filesystem::exists(dir.path("out/dataset.yaml")));
 }
 
 TEST(DatasetShard, PartsThatDoNotFitAreRefusedNamingThePart) {

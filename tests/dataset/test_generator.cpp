@@ -81,6 +81,10 @@ TEST_F(Generator, WritesTheDocumentedLayout) {
   EXPECT_EQ(ids.size(), 4u);
   EXPECT_EQ(lines(root_ / "splits/test.txt").size(), 1u);
   EXPECT_EQ(lines(root_ / "splits/val.txt").size(), 1u);
+  // the default holdout leaves dataset.yaml as it was before the option
+  const std::string yaml = read_file((root_ / "dataset.yaml").string());
+  EXPECT_EQ(yaml.find("holdout"), std::string::npos) << yaml;
+  EXPECT_NE(yaml.find("splits: {train: 2, val: 1, test: 1}\n"), std::string::npos) << yaml;
   for (const auto& id : ids) {
     const fs::path s = root_ / "samples" / id;
     for (const char* f : {"image.png", "parsing.png", "normal_front.png", "normal_back.png", "mesh.obj",
@@ -252,5 +256,14 @@ TEST(GeneratorErrors, RefusesAnExistingDatasetAndBadOptions) {
   bad.count = 1;
   bad.band = -1;
   EXPECT_THROW(dataset::make_dataset(bad), Error);
+  bad.band = 0.04;
+  bad.holdout = 0.5;
+  try {
+    dataset::make_dataset(bad);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("--holdout 0.5"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("(0, 0.4]"), std::string::npos) << e.what();
+  }
   EXPECT_FALSE(fs::exists(temp_dir("bad") / "dataset.yaml"));
 }
