@@ -17,6 +17,7 @@
 #include "rafare/geometry/signed_distance.h"
 #include "rafare/dataset/sample_pose.h"
 #include "rafare/render/renderer.h"
+#include "tests/expect_error.h"
 
 namespace fs = std::filesystem;
 using namespace rafare;
@@ -247,23 +248,13 @@ TEST(GeneratorErrors, RefusesAnExistingDatasetAndBadOptions) {
   fs::remove_all(a);
   auto bad = small(temp_dir("bad"));
   bad.count = 0;
-  try {
-    dataset::make_dataset(bad);
-    FAIL();
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("--count 0"), std::string::npos) << e.what();
-  }
+  rafare::testing::expect_mentions(rafare::testing::error_of([&] { dataset::make_dataset(bad); }), {"--count 0"});
   bad.count = 1;
   bad.band = -1;
   EXPECT_THROW(dataset::make_dataset(bad), Error);
   bad.band = 0.04;
   bad.holdout = 0.5;
-  try {
-    dataset::make_dataset(bad);
-    FAIL();
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("--holdout 0.5"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("(0, 0.4]"), std::string::npos) << e.what();
-  }
+  rafare::testing::expect_mentions(rafare::testing::error_of([&] { dataset::make_dataset(bad); }),
+                                   {"--holdout 0.5", "(0, 0.4]"});
   EXPECT_FALSE(fs::exists(temp_dir("bad") / "dataset.yaml"));
 }
