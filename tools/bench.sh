@@ -42,6 +42,9 @@ echo
 # Interleaved pairs (ABAB) under the same allocator; median and range of the ratios.
 ./tools/bench_train_step_pairs.sh 5 "$( [ -f datasets/embedded/dataset.yaml ] && echo datasets/embedded || echo "$tmp/ds")"
 echo
+echo "## the SDF stages' training step in fp32 and under bf16 autocast (configs/demo.yaml's nets and batch), 2 threads"
+RAFARE_THREADS=2 "$bin/bench_precision" --rounds 5 --steps 10
+echo
 echo "## SDF head queries against the sgemm ceiling (paper-size head, 2.1 MFLOP per point), 2 threads"
 RAFARE_THREADS=2 "$bin/bench_mlp_query" 2
 echo

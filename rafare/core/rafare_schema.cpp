@@ -188,6 +188,15 @@ void declare_train_keys(Schema& s) {
                      {true, 30, 24, 5000, "rmsprop", "warmup_step", 1e-3, 1e-4, 1.0, {10}, 0.1, {0.9, 0.999}, 100, 100});
   declare_stage_keys(s, "normals", "f_norm (pix2pixHD normal nets)",
                      {true, 200, 1, 0, "adam", "linear_decay", 2e-4, 2e-4, 0.0, {}, 0.1, {0.5, 0.999}, 100, 100});
+  // The SDF stages only: the normal nets (8-64 channels, instance norm) ran
+  // slower under bfloat16 autocast on the CPU than in float32.
+  for (const std::string stage : {"base", "fine"})
+    s.add_string("train." + stage + ".precision", "fp32",
+                 "compute precision of the " + stage +
+                     " stage's forward and backward: fp32; bf16 (bfloat16 autocast of the convolutions and "
+                     "matrix products; weights, optimizer, norms and loss stay float32; needs AVX512-BF16 on "
+                     "a CPU); auto (bf16 where the CPU has AVX512-BF16, else fp32; fp32 on CUDA)",
+                 {"fp32", "bf16", "auto"});
 }
 
 void declare_model_keys(Schema& s) {

@@ -24,6 +24,7 @@
 #include "rafare/geometry/mesh_io.h"
 #include "rafare/nn/gan_losses.h"
 #include "rafare/nn/init_weights.h"
+#include "rafare/nn/mixed_precision.h"
 
 namespace fs = std::filesystem;
 
@@ -31,6 +32,7 @@ namespace rafare {
 
 struct RafareTrainer::StageData {
   StageConfig config;
+  nn::Precision precision = nn::Precision::kFloat32;  // config.precision resolved for this device and CPU
   std::unique_ptr<PairDataset> dataset;
   std::unique_ptr<PairDataLoader> loader;
   int64_t loader_epoch = -1;  // the epoch the loader is in, -1 = not started
@@ -131,6 +133,7 @@ RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
                   " process(es)); pick a divisor");
     auto d = std::make_unique<StageData>();
     d->config = sc;
+    d->precision = resolve_precision(sc, train_.device, nn::cpu_has_bf16());
     PairDatasetOptions o = pair_dataset_options_from_config(config, config.get_string("data.train_split"));
     if (sc.points > 0) o.points_per_item(sc.points);
     o.uniform_fraction(sc.uniform_fraction)
@@ -152,6 +155,11 @@ RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
     stage.iters_per_epoch = ipe;
     stage.max_iters = sc.iterations(ipe);
     LrSchedule(sc.schedule).check_covers(stage.max_iters, ipe, "train." + sc.name + ".");
+    if (sc.precision != "fp32")
+      stage.notes.push_back("precision " + sc.precision + ": " +
+                            (d->precision == nn::Precision::kBFloat16
+                                 ? std::string("bfloat16 autocast (weights, optimizer, norms and loss in float32)")
+                                 : std::string("float32 (no AVX512-BF16 on this CPU, or not a CPU)")));
     if (sc.name == "base") {
       stage.optimizers.push_back({"net", make_optimizer(sc, parameters_of({base_net()})), LrSchedule(sc.schedule)});
     } else if (sc.name == "fine") {
@@ -518,9 +526,15 @@ std::map<std::string, double> RafareTrainer::step_base(Stage& st, const std::vec
   const StageConfig& sc = data_.at(st.name)->config;
   opt.zero_grad();
   double total = 0;
+  const nn::Precision precision = data_.at(st.name)->precision;
   for (const PairBatch& b : parts) {
-    net->filter(b.input);
-    const auto preds = net->query(b.points, b.calib);
+    std::vector<at::Tensor> preds;
+    {
+      nn::AutocastScope amp(precision, b.input.device().type());
+      net->filter(b.input);
+      preds = net->query(b.points, b.calib);
+    }
+    for (auto& p : preds) p = nn::to_float32(p);  // the loss in float32
     const at::Tensor loss = with_injection(
         model_.type == "occupancy"
             ? models::occupancy_loss(preds, b.sdf)
@@ -538,6 +552,7 @@ std::map<std::string, double> RafareTrainer::step_base(Stage& st, const std::vec
 std::map<std::string, double> RafareTrainer::step_fine(Stage& st, const std::vector<PairBatch>& parts) {
   auto& opt = *st.optimizers[0].optimizer;
   const StageConfig& sc = data_.at(st.name)->config;
+  const nn::Precision precision = data_.at(st.name)->precision;
   fine_->train();
   opt.zero_grad();
   double total = 0;
@@ -549,9 +564,15 @@ std::map<std::string, double> RafareTrainer::step_fine(Stage& st, const std::vec
       base_pred = base_net()->query(b.points, b.calib).back();
     }
     const at::Tensor target = models::fine_target(b.sdf, b.sdf_box, base_pred, model_.hierarchy);
-    fine_->filter(b.input);
-    const at::Tensor loss = with_injection(models::sdf_loss(fine_->query(b.points, b.calib), target,
-                                                            models::SdfLossOptions().kind(models::parse_sdf_loss(sc.loss))));
+    std::vector<at::Tensor> preds;
+    {
+      nn::AutocastScope amp(precision, b.input.device().type());
+      fine_->filter(b.input);
+      preds = fine_->query(b.points, b.calib);
+    }
+    for (auto& p : preds) p = nn::to_float32(p);
+    const at::Tensor loss = with_injection(
+        models::sdf_loss(preds, target, models::SdfLossOptions().kind(models::parse_sdf_loss(sc.loss))));
     share(loss, parts.size()).backward();
     total += loss.item<double>();
   }

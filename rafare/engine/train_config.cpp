@@ -35,6 +35,7 @@ StageConfig stage_config_from(const Config& c, const std::string& stage) {
   s.loss = c.get_string(p + "loss");
   s.optimizer = c.get_string(p + "optimizer");
   s.betas = c.get_float_list(p + "betas");
+  if (c.has(p + "precision")) s.precision = c.get_string(p + "precision");
   LrScheduleOptions& o = s.schedule;
   o.kind = parse_lr_schedule_kind(c.get_string(p + "schedule"));
   o.lr = c.get_float(p + "lr");
@@ -82,6 +83,20 @@ TrainConfig train_config_from(const Config& c) {
   t.deterministic = c.get_bool("runtime.deterministic");
   t.threads = c.get_int("runtime.threads");
   return t;
+}
+
+nn::Precision resolve_precision(const StageConfig& s, const std::string& device, bool cpu_has_bf16) {
+  const bool cpu = device == "cpu";
+  if (s.precision == "fp32") return nn::Precision::kFloat32;
+  if (s.precision == "auto") return cpu && cpu_has_bf16 ? nn::Precision::kBFloat16 : nn::Precision::kFloat32;
+  if (s.precision == "bf16") {
+    if (cpu && !cpu_has_bf16)
+      throw Error("train." + s.name +
+                  ".precision = 'bf16' needs a CPU with AVX512-BF16 (bfloat16 in hardware); this CPU has none, so "
+                  "oneDNN would emulate it, slower than float32: use fp32, or auto (bf16 where the CPU has it)");
+    return nn::Precision::kBFloat16;
+  }
+  throw Error("train." + s.name + ".precision = '" + s.precision + "'; expected one of: fp32, bf16, auto");
 }
 
 std::unique_ptr<torch::optim::Optimizer> make_optimizer(const StageConfig& s, std::vector<at::Tensor> params) {

@@ -9,6 +9,7 @@
 #include <ATen/core/Tensor.h>
 
 #include "rafare/engine/lr_schedule.h"
+#include "rafare/nn/mixed_precision.h"
 
 namespace torch::optim {
 class Optimizer;
@@ -33,6 +34,7 @@ struct StageConfig {
   bool face_columns = false;    // points only in the columns the reconstruction keeps
   std::string optimizer = "rmsprop";  // "rmsprop" | "adam"
   std::vector<double> betas{0.9, 0.999};
+  std::string precision = "fp32";  // "fp32" | "bf16" | "auto" (base and fine; resolve_precision)
   LrScheduleOptions schedule;
 
   // max_iters if set, else epochs * iters_per_epoch.
@@ -63,6 +65,14 @@ TrainConfig train_config_from(const Config& config);
 // configs/ folder, without .yaml> (configs/ablations/base.yaml ->
 // experiments/ablations/base), else experiments/<config.name()>.
 std::string resolve_work_dir(const Config& config);
+
+// The compute precision a stage trains in on `device` ("cpu", "cuda",
+// "cuda:N"): fp32 -> kFloat32; bf16 -> kBFloat16, refused (rafare::Error naming
+// the key) on a CPU without AVX512-BF16, where oneDNN emulates bfloat16 slower
+// than float32; auto -> kBFloat16 on a CPU with AVX512-BF16, else kFloat32.
+// `cpu_has_bf16` is the CPU's answer (nn::cpu_has_bf16(), a parameter so that
+// tests can ask for either).
+nn::Precision resolve_precision(const StageConfig& stage, const std::string& device, bool cpu_has_bf16);
 
 // An RMSprop (alpha 0.99, eps 1e-8, no momentum or weight decay, PyTorch's
 // defaults as the released code uses) or Adam (betas from the config) over

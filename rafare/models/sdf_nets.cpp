@@ -7,6 +7,7 @@
 
 #include "rafare/core/error.h"
 #include "rafare/nn/feature_blur.h"
+#include "rafare/nn/mixed_precision.h"
 #include "rafare/nn/tensor_shape.h"
 
 namespace rafare::models {
@@ -30,7 +31,11 @@ void check_head_width(const nn::SdfMlpOptions& head, int64_t feature_channels, c
 PixelAlignedNetImpl::PixelAlignedNetImpl(const nn::SdfMlpOptions& head, const nn::PixelQueryOptions& query)
     : head_(head), query_options_(query) {}
 
-void PixelAlignedNetImpl::filter(const at::Tensor& images) { features_ = encode(images); }
+void PixelAlignedNetImpl::filter(const at::Tensor& images) {
+  features_ = encode(images);
+  // Feature maps computed under bfloat16 autocast are read in float32.
+  for (at::Tensor& f : features_) f = nn::to_float32(f);
+}
 
 std::vector<at::Tensor> PixelAlignedNetImpl::query(const at::Tensor& points, const at::Tensor& calib) {
   if (features_.empty()) throw Error("query: no feature maps; call filter(images) first");

@@ -20,6 +20,7 @@
 #include "rafare/core/rafare_schema.h"
 #include "rafare/dataset/generator.h"
 #include "rafare/engine/tensor_memory.h"
+#include "rafare/nn/mixed_precision.h"
 #include "tests/temp_dir.h"
 
 namespace fs = std::filesystem;
@@ -79,13 +80,16 @@ double mean_loss(const std::vector<std::map<std::string, double>>& l, size_t fro
 
 }  // namespace
 
-TEST(RafareTrainer, OverfittingFourSamplesCutsTheSdfLossTenfold) {
-  rafare::testing::TempDir work("rafare_trainer_overfit");
-  const Config c = quick(work.path("run"), {"data.augment.enabled=false", "train.fine.enabled=false",
-                                            "train.normals.enabled=false", "train.base.max_iters=400",
-                                            "train.base.lr_steps=[10000]", "train.val_period=0",
-                                            "train.checkpoint_period=0"});
-  RafareTrainer t(c, quiet());
+namespace {
+
+// 400 steps of f_base on the four training samples cut its loss tenfold.
+void expect_overfits_four_samples(const std::string& tag, std::vector<std::string> extra) {
+  rafare::testing::TempDir work("rafare_trainer_overfit" + tag);
+  std::vector<std::string> o{"data.augment.enabled=false", "train.fine.enabled=false",
+                             "train.normals.enabled=false", "train.base.max_iters=400",
+                             "train.base.lr_steps=[10000]", "train.val_period=0", "train.checkpoint_period=0"};
+  o.insert(o.end(), extra.begin(), extra.end());
+  RafareTrainer t(quick(work.path("run"), o), quiet());
   auto rec = std::make_shared<LossRecorder>();
   t.register_hook(rec);
   t.train();
@@ -95,12 +99,15 @@ TEST(RafareTrainer, OverfittingFourSamplesCutsTheSdfLossTenfold) {
   EXPECT_TRUE(fs::exists(work.path("run/checkpoints/last")));
 }
 
-TEST(RafareTrainer, AKilledRunResumesBitForBit) {
+// A run killed in the fine stage and resumed from its last checkpoint takes
+// the uninterrupted run's losses, bit for bit; returns those losses.
+std::vector<double> expect_resumes_bit_for_bit(const std::string& tag, std::vector<std::string> extra) {
   at::set_num_threads(1);
-  rafare::testing::TempDir work("rafare_trainer_resume");
-  const std::vector<std::string> o{"train.normals.enabled=false", "train.base.max_iters=8",
-                                   "train.fine.max_iters=6", "train.checkpoint_period=5", "train.val_period=0",
-                                   "runtime.deterministic=true"};
+  rafare::testing::TempDir work("rafare_trainer_resume" + tag);
+  std::vector<std::string> o{"train.normals.enabled=false", "train.base.max_iters=8",
+                             "train.fine.max_iters=6", "train.checkpoint_period=5", "train.val_period=0",
+                             "runtime.deterministic=true"};
+  o.insert(o.end(), extra.begin(), extra.end());
   std::vector<std::map<std::string, double>> straight;
   {
     RafareTrainer t(quick(work.path("a"), o), quiet());
@@ -109,7 +116,7 @@ TEST(RafareTrainer, AKilledRunResumesBitForBit) {
     t.train();
     straight = rec->losses;
   }
-  ASSERT_EQ(straight.size(), 14u);
+  EXPECT_EQ(straight.size(), 14u);
   {
     RafareTrainer t(quick(work.path("b"), o), quiet());
     auto rec = std::make_shared<LossRecorder>();
@@ -125,9 +132,36 @@ TEST(RafareTrainer, AKilledRunResumesBitForBit) {
   EXPECT_EQ(CheckpointFile::files_read() - reads, 1);  // the carried modules' names too, from the same read
   EXPECT_NE(from.find("0000000010"), std::string::npos) << from;
   t.train();
-  ASSERT_EQ(rec->losses.size(), 4u);
-  for (size_t i = 0; i < 4; ++i) EXPECT_EQ(rec->losses[i].at("loss"), straight[10 + i].at("loss")) << "iteration " << 11 + i;
+  EXPECT_EQ(rec->losses.size(), 4u);
+  for (size_t i = 0; i < 4 && i < rec->losses.size() && 10 + i < straight.size(); ++i)
+    EXPECT_EQ(rec->losses[i].at("loss"), straight[10 + i].at("loss")) << "iteration " << 11 + i;
   at::set_num_threads(2);
+  std::vector<double> losses;
+  for (const auto& l : straight) losses.push_back(l.at("loss"));
+  return losses;
+}
+
+}  // namespace
+
+TEST(RafareTrainer, OverfittingFourSamplesCutsTheSdfLossTenfold) { expect_overfits_four_samples("", {}); }
+
+TEST(RafareTrainer, AKilledRunResumesBitForBit) { expect_resumes_bit_for_bit("", {}); }
+
+// train.<stage>.precision: bf16 (bfloat16 autocast of f_base's and f_fine's
+// convolutions and matrix products) learns as float32 does and resumes bit for
+// bit; its losses are not float32's, so the setting took effect. Where the CPU
+// has no AVX512-BF16 the setting is refused (tests/engine/test_train_config.cpp).
+TEST(RafareTrainer, Bf16AutocastLearnsAndResumesBitForBit) {
+  if (!nn::cpu_has_bf16()) GTEST_SKIP() << "this CPU has no AVX512-BF16: train.*.precision=bf16 is refused here";
+  expect_overfits_four_samples("_bf16", {"train.base.precision=bf16"});
+  const std::vector<double> fp32 = expect_resumes_bit_for_bit("_fp32", {});
+  const std::vector<double> bf16 =
+      expect_resumes_bit_for_bit("_bf16", {"train.base.precision=bf16", "train.fine.precision=bf16"});
+  ASSERT_EQ(fp32.size(), bf16.size());
+  for (size_t i = 0; i < fp32.size(); ++i) {
+    EXPECT_NE(fp32[i], bf16[i]) << "iteration " << i + 1 << ": bf16 took no effect";
+    EXPECT_NEAR(bf16[i], fp32[i], 0.05 * std::abs(fp32[i])) << "iteration " << i + 1;
+  }
 }
 
 TEST(RafareTrainer, AllThreeStagesRunWithCheckpointsLogsAndMeshes) {

@@ -2,6 +2,9 @@
 // and the released key table.
 #include <gtest/gtest.h>
 
+#include <ATen/CPUGeneratorImpl.h>
+#include <ATen/ops/cat.h>
+#include <ATen/ops/diag.h>
 #include <ATen/ops/eye.h>
 #include <ATen/ops/stack.h>
 #include <ATen/ops/rand.h>
@@ -23,6 +26,7 @@
 #include "rafare/models/sdf_nets.h"
 #include "rafare/nn/feature_blur.h"
 #include "rafare/nn/init_weights.h"
+#include "rafare/nn/mixed_precision.h"
 #include "tests/expect_error.h"
 
 namespace rm = rafare::models;
@@ -419,4 +423,73 @@ TEST(FineSdfNet, PaperSizeFeatureMap) {
   rm::FineSdfNet net;
   net->filter(at::randn({1, 4, 512, 512}));
   EXPECT_EQ(net->features()[0].sizes(), (std::vector<int64_t>{1, 256, 256, 256}));
+}
+
+namespace {
+
+double rel_diff(const at::Tensor& a, const at::Tensor& b) { return ((a - b).norm() / b.norm()).item<double>(); }
+
+// One L1 step's prediction and gradient under `precision`, as the trainer
+// takes it (filter and query under the scope, the loss in float32).
+at::Tensor l1_step(rm::PixelAlignedNetImpl& net, rn::Precision precision, at::Tensor* grad) {
+  at::Generator gen = at::make_generator<at::CPUGeneratorImpl>(5);
+  const at::Tensor images = at::rand({2, 4, 64, 64}, gen) * 2 - 1;
+  const at::Tensor points = at::rand({2, 300, 3}, gen) * 2 - 1;
+  const at::Tensor calib = at::diag(at::tensor({1.0f, -1.0f, 1.0f, 1.0f})).unsqueeze(0).repeat({2, 1, 1});
+  const at::Tensor target = at::randn({2, 300}, gen) * 0.02;
+  net.zero_grad();
+  at::Tensor pred;
+  {
+    rn::AutocastScope amp(precision, c10::DeviceType::CPU);
+    net.filter(images);
+    for (const at::Tensor& f : net.features()) EXPECT_EQ(f.scalar_type(), at::kFloat);
+    pred = rn::to_float32(net.query(points, calib).back());
+  }
+  (pred - target).abs().mean().backward();
+  std::vector<at::Tensor> grads;
+  for (const at::Tensor& p : net.parameters()) {
+    EXPECT_EQ(p.scalar_type(), at::kFloat);
+    EXPECT_EQ(p.grad().scalar_type(), at::kFloat);
+    grads.push_back(p.grad().flatten());
+  }
+  *grad = at::cat(grads);
+  return pred.detach();
+}
+
+void expect_bfloat16_rounding_only(rm::PixelAlignedNetImpl& net) {
+  rn::init_weights(net, 3);
+  net.train();
+  at::Tensor g32, g16;
+  const at::Tensor p32 = l1_step(net, rn::Precision::kFloat32, &g32);
+  const at::Tensor p16 = l1_step(net, rn::Precision::kBFloat16, &g16);
+  // bfloat16 keeps 8 bits of mantissa (relative rounding 2^-9): the outputs
+  // move by about that per layer, not more, and not by nothing.
+  const double dp = rel_diff(p16, p32), dg = rel_diff(g16, g32);
+  EXPECT_GT(dp, 1e-5) << "bf16 changed nothing: autocast was not on";
+  EXPECT_LT(dp, 0.03);
+  EXPECT_GT(dg, 1e-5);
+  EXPECT_LT(dg, 0.05);
+}
+
+}  // namespace
+
+TEST(PixelAlignedNets, UnderBf16AutocastTheyAreFloat32ToBfloat16sRounding) {
+  // f_base as demo.yaml builds it (reduced: one stack of depth 2, group norm,
+  // a global code), and f_fine, whose shallow blocks have no residual.
+  rm::BaseSdfNetOptions bo;
+  bo.backbone(rn::HGFilterOptions().num_stacks(1).hg_depth(2).stem_channels(16).mid_channels(32).features(32)
+                  .hourglass_dim(32).norm_groups(8));
+  bo.global_code(8);
+  bo.head(rn::SdfMlpOptions().filter_channels({32 + 8 + 1, 64, 48, 32, 16, 1}));
+  rm::BaseSdfNet base(bo);
+  {
+    SCOPED_TRACE("f_base");
+    expect_bfloat16_rounding_only(*base);
+  }
+  rm::FineSdfNetOptions fo;
+  fo.backbone(rn::EqualConvOptions().stem_channels(16).mid_channels(16).features(16).norm_groups(4));
+  fo.head(rn::SdfMlpOptions().filter_channels({16 + 1, 32, 24, 16, 8, 1}));
+  rm::FineSdfNet fine(fo);
+  SCOPED_TRACE("f_fine");
+  expect_bfloat16_rounding_only(*fine);
 }
