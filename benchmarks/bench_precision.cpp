@@ -81,7 +81,7 @@ double time_steps(rm::PixelAlignedNetImpl& net, torch::optim::Optimizer& opt, co
       net.filter(in.images);
       preds = net.query(in.points, in.calib);
     }
-    for (auto& p : preds) p = rn::to_float32(p);
+    for (auto& p : preds) p = rn::to_full_precision(p);
     rm::sdf_loss(preds, in.target, loss).backward();
     opt.step();
     net.clear_features();

@@ -534,7 +534,7 @@ std::map<std::string, double> RafareTrainer::step_base(Stage& st, const std::vec
       net->filter(b.input);
       preds = net->query(b.points, b.calib);
     }
-    for (auto& p : preds) p = nn::to_float32(p);  // the loss in float32
+    for (auto& p : preds) p = nn::to_full_precision(p);  // the loss in float32
     const at::Tensor loss = with_injection(
         model_.type == "occupancy"
             ? models::occupancy_loss(preds, b.sdf)
@@ -570,7 +570,7 @@ std::map<std::string, double> RafareTrainer::step_fine(Stage& st, const std::vec
       fine_->filter(b.input);
       preds = fine_->query(b.points, b.calib);
     }
-    for (auto& p : preds) p = nn::to_float32(p);
+    for (auto& p : preds) p = nn::to_full_precision(p);
     const at::Tensor loss = with_injection(
         models::sdf_loss(preds, target, models::SdfLossOptions().kind(models::parse_sdf_loss(sc.loss))));
     share(loss, parts.size()).backward();

@@ -34,7 +34,7 @@ PixelAlignedNetImpl::PixelAlignedNetImpl(const nn::SdfMlpOptions& head, const nn
 void PixelAlignedNetImpl::filter(const at::Tensor& images) {
   features_ = encode(images);
   // Feature maps computed under bfloat16 autocast are read in float32.
-  for (at::Tensor& f : features_) f = nn::to_float32(f);
+  for (at::Tensor& f : features_) f = nn::to_full_precision(f);
 }
 
 std::vector<at::Tensor> PixelAlignedNetImpl::query(const at::Tensor& points, const at::Tensor& calib) {

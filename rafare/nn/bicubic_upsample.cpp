@@ -109,7 +109,7 @@ at::Tensor bicubic_upsample2x_backward(const at::Tensor& grad_output, int64_t ih
 at::Tensor bicubic_upsample2x(const at::Tensor& input) {
   if (input.dim() != 4) throw Error("bicubic_upsample2x: expected [N, C, H, W]");
   // A bfloat16 map (autocast) is upsampled in float32, on the parallel path.
-  const at::Tensor x = input.scalar_type() == at::kBFloat16 ? to_float32(input) : input;
+  const at::Tensor x = to_full_precision(input);
   if (!x.requires_grad() || x.scalar_type() != at::kFloat || !x.device().is_cpu())
     return at::upsample_bicubic2d(x, {x.size(2) * 2, x.size(3) * 2}, true);
   return BicubicUp2::apply(x);

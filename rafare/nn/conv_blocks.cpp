@@ -60,8 +60,8 @@ torch::nn::AnyModule Norm2d::make(NormType type, int64_t channels, int64_t group
 
 at::Tensor Norm2d::operator()(const at::Tensor& x) {
   // Under autocast a convolution's output is bfloat16; the norms stay float32.
-  if (group_) return group_->forward(to_float32(x));
-  return batch_->forward(to_float32(x));
+  if (group_) return group_->forward(to_full_precision(x));
+  return batch_->forward(to_full_precision(x));
 }
 
 void check_image_tensor(const at::Tensor& x, int64_t channels, const std::string& what) {
@@ -101,7 +101,7 @@ at::Tensor ConvBlockImpl::forward(const at::Tensor& x) {
   at::Tensor out3 = conv3->forward(at::relu(bn3(out2)));
   at::Tensor out = at::cat({out1, out2, out3}, 1);
   if (!options.residual()) return out;
-  if (has_downsample()) return out + downsample->forward(to_float32(x));
+  if (has_downsample()) return out + downsample->forward(to_full_precision(x));
   return out + x;
 }
 

@@ -17,8 +17,8 @@ bool cpu_has_bf16() {
 #endif
 }
 
-at::Tensor to_float32(const at::Tensor& x) {
-  if (!x.defined() || x.scalar_type() == at::kFloat) return x;
+at::Tensor to_full_precision(const at::Tensor& x) {
+  if (!x.defined() || (x.scalar_type() != at::kBFloat16 && x.scalar_type() != at::kHalf)) return x;
   return x.to(at::kFloat);
 }
 

@@ -25,11 +25,12 @@ std::string to_string(Precision precision);
 // hardware), read from cpuid.
 bool cpu_has_bf16();
 
-// x as float32 (x itself when it already is, or undefined). Norms and the
-// parallel bicubic backward call it: under autocast a convolution's output is
+// x as float32 when it is a reduced-precision float (bfloat16 or half), else
+// x itself (float32, float64, integers, undefined). Norms and the parallel
+// bicubic backward call it: under autocast a convolution's output is
 // bfloat16, and GroupNorm in LibTorch 1.13 refuses a bfloat16 input with
-// float32 parameters.
-at::Tensor to_float32(const at::Tensor& x);
+// float32 parameters; a float64 run stays float64.
+at::Tensor to_full_precision(const at::Tensor& x);
 
 // RAII: autocast to `precision` on `device` (CPU or CUDA) for the scope's
 // lifetime, the previous state restored on exit (scopes nest). kFloat32 leaves

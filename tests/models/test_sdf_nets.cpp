@@ -443,7 +443,7 @@ at::Tensor l1_step(rm::PixelAlignedNetImpl& net, rn::Precision precision, at::Te
     rn::AutocastScope amp(precision, c10::DeviceType::CPU);
     net.filter(images);
     for (const at::Tensor& f : net.features()) EXPECT_EQ(f.scalar_type(), at::kFloat);
-    pred = rn::to_float32(net.query(points, calib).back());
+    pred = rn::to_full_precision(net.query(points, calib).back());
   }
   (pred - target).abs().mean().backward();
   std::vector<at::Tensor> grads;

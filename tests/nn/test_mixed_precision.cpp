@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <ATen/autocast_mode.h>
+#include <ATen/ops/arange.h>
 #include <ATen/ops/conv2d.h>
 #include <ATen/ops/randn.h>
 #include <torch/autograd.h>
@@ -80,13 +81,17 @@ TEST(AutocastScope, OtherDevicesAreRefusedNamingThem) {
   }
 }
 
-TEST(MixedPrecision, ToFloat32KeepsFloatAndCastsBfloat16) {
+TEST(MixedPrecision, ToFullPrecisionWidensBfloat16AndHalfOnly) {
   const at::Tensor f = at::randn({3});
-  EXPECT_TRUE(rn::to_float32(f).is_same(f));
+  EXPECT_TRUE(rn::to_full_precision(f).is_same(f));
+  const at::Tensor d = f.to(at::kDouble), i = at::arange(3);
+  EXPECT_TRUE(rn::to_full_precision(d).is_same(d)) << "a float64 run stays float64";
+  EXPECT_TRUE(rn::to_full_precision(i).is_same(i));
+  EXPECT_EQ(rn::to_full_precision(f.to(at::kHalf)).scalar_type(), at::kFloat);
   const at::Tensor b = f.to(at::kBFloat16);
-  EXPECT_EQ(rn::to_float32(b).scalar_type(), at::kFloat);
-  EXPECT_TRUE(rn::to_float32(b).equal(b.to(at::kFloat)));
-  EXPECT_FALSE(rn::to_float32(at::Tensor()).defined());
+  EXPECT_EQ(rn::to_full_precision(b).scalar_type(), at::kFloat);
+  EXPECT_TRUE(rn::to_full_precision(b).equal(b.to(at::kFloat)));
+  EXPECT_FALSE(rn::to_full_precision(at::Tensor()).defined());
 }
 
 TEST(MixedPrecision, CpuHasBf16IsWhatTheKernelReports) {
