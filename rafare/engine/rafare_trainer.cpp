@@ -507,6 +507,19 @@ std::vector<StageMemoryEstimate> RafareTrainer::estimate_memory() {
 }
 
 namespace {
+// The net's predictions at the batch's points, filter and query under
+// `precision`'s autocast, returned in full precision for the loss.
+std::vector<at::Tensor> predict(models::PixelAlignedNetImpl& net, const PairBatch& b, nn::Precision precision) {
+  std::vector<at::Tensor> preds;
+  {
+    nn::AutocastScope amp(precision, b.input.device().type());
+    net.filter(b.input);
+    preds = net.query(b.points, b.calib);
+  }
+  for (auto& p : preds) p = nn::to_full_precision(p);
+  return preds;
+}
+
 // A micro-batch's share of the step's loss: of K equal parts each mean loss
 // counts 1/K, so the summed gradients are the whole batch's.
 at::Tensor share(const at::Tensor& loss, size_t parts) {
@@ -528,13 +541,7 @@ std::map<std::string, double> RafareTrainer::step_base(Stage& st, const std::vec
   double total = 0;
   const nn::Precision precision = data_.at(st.name)->precision;
   for (const PairBatch& b : parts) {
-    std::vector<at::Tensor> preds;
-    {
-      nn::AutocastScope amp(precision, b.input.device().type());
-      net->filter(b.input);
-      preds = net->query(b.points, b.calib);
-    }
-    for (auto& p : preds) p = nn::to_full_precision(p);  // the loss in float32
+    const std::vector<at::Tensor> preds = predict(*net, b, precision);
     const at::Tensor loss = with_injection(
         model_.type == "occupancy"
             ? models::occupancy_loss(preds, b.sdf)
@@ -564,13 +571,7 @@ std::map<std::string, double> RafareTrainer::step_fine(Stage& st, const std::vec
       base_pred = base_net()->query(b.points, b.calib).back();
     }
     const at::Tensor target = models::fine_target(b.sdf, b.sdf_box, base_pred, model_.hierarchy);
-    std::vector<at::Tensor> preds;
-    {
-      nn::AutocastScope amp(precision, b.input.device().type());
-      fine_->filter(b.input);
-      preds = fine_->query(b.points, b.calib);
-    }
-    for (auto& p : preds) p = nn::to_full_precision(p);
+    const std::vector<at::Tensor> preds = predict(*fine_, b, precision);
     const at::Tensor loss = with_injection(
         models::sdf_loss(preds, target, models::SdfLossOptions().kind(models::parse_sdf_loss(sc.loss))));
     share(loss, parts.size()).backward();

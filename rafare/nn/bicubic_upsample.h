@@ -7,8 +7,8 @@
 // cores); this backward splits the planes across threads and, within a
 // plane, accumulates in ATen's order with ATen's arithmetic, so the gradient
 // is the same to the last bit (tested against at::upsample_bicubic2d_backward).
-// Float CPU tensors take this path; any other dtype or device uses ATen's
-// own backward.
+// Float CPU tensors take this path (a bfloat16 map, from autocast, is widened
+// to float first); any other dtype or device uses ATen's own backward.
 #include <ATen/core/Tensor.h>
 
 namespace rafare::nn {

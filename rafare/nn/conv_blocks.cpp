@@ -11,9 +11,9 @@
 #include "rafare/core/error.h"
 #include "rafare/nn/bicubic_upsample.h"
 #include "rafare/nn/conv_block.h"
-#include "rafare/nn/mixed_precision.h"
 #include "rafare/nn/equal_conv.h"
 #include "rafare/nn/hourglass.h"
+#include "rafare/nn/mixed_precision.h"
 #include "rafare/nn/tensor_shape.h"
 
 namespace rafare::nn {
