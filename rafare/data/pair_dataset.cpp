@@ -41,7 +41,8 @@ struct RawSample {
   int64_t n = 0;
   size_t bytes() const {
     return image.total() * image.elemSize() + parsing.total() * parsing.elemSize() +
-           2 * normal_front.total() * normal_front.elemSize() + rows->size() * sizeof(float);
+           normal_front.total() * normal_front.elemSize() + normal_back.total() * normal_back.elemSize() +
+           (rows ? rows->size() * sizeof(float) : 0);
   }
 };
 
@@ -155,30 +156,50 @@ void check_meta(const std::string& path, const std::string& id) {
                 id + "\"");
 }
 
-RawSample load_raw(const std::string& dir, const std::string& id, int64_t res) {
-  RawSample s;
-  s.image = read_png(join(dir, "image.png"), 3, res, render::ResizeMode::kImage);
-  const std::string parsing_path = join(dir, "parsing.png");
-  s.parsing = read_png(parsing_path, 1, res, render::ResizeMode::kLabels);
-  double lo = 0, hi = 0;
-  cv::minMaxLoc(s.parsing, &lo, &hi);
-  if (hi >= kNumLabels)
-    throw Error(parsing_path + ": label " + std::to_string(static_cast<int>(hi)) +
-                " found, expected CelebAMask-HQ labels 0..18");
-  s.normal_front = read_png(join(dir, "normal_front.png"), 3, res, render::ResizeMode::kImage);
-  s.normal_back = read_png(join(dir, "normal_back.png"), 3, res, render::ResizeMode::kImage);
+// What load_raw decodes: the files behind PairDatasetOptions::fields.
+struct RawFiles {
+  bool image = true, parsing = true, normals = true, samples = true;
+  static RawFiles of(const PairDatasetOptions& o) {
+    const uint32_t f = o.fields();
+    RawFiles r;
+    r.image = (f & (kPairInput | kPairImage)) != 0;
+    // face_columns draws the points from the face labels
+    r.parsing = (f & (kPairInput | kPairMask | kPairParsing)) != 0 || ((f & kPairPoints) && o.face_columns());
+    r.normals = (f & kPairNormals) != 0;
+    r.samples = (f & kPairPoints) != 0;
+    return r;
+  }
+};
 
-  const std::string npy = join(dir, "sdf_samples.npy");
-  if (!fs::is_regular_file(npy)) throw Error(npy + ": missing file");
-  std::vector<int64_t> shape;
-  auto rows = std::make_shared<std::vector<float>>(read_npy_as<float>(npy, &shape, {-1, 5}));
-  s.rows = rows;
-  s.n = shape[0];
-  if (s.n == 0) throw Error(npy + ": NPY shape is [0, 5], expected [N, 5] with N >= 1");
-  for (size_t i = 0; i < rows->size(); ++i)
-    if (!std::isfinite((*rows)[i]))
-      throw Error(npy + ": row " + std::to_string(i / 5) + " column " + std::to_string(i % 5) +
-                  " is not finite");
+RawSample load_raw(const std::string& dir, const std::string& id, int64_t res, RawFiles files = {}) {
+  RawSample s;
+  if (files.image) s.image = read_png(join(dir, "image.png"), 3, res, render::ResizeMode::kImage);
+  if (files.parsing) {
+    const std::string parsing_path = join(dir, "parsing.png");
+    s.parsing = read_png(parsing_path, 1, res, render::ResizeMode::kLabels);
+    double lo = 0, hi = 0;
+    cv::minMaxLoc(s.parsing, &lo, &hi);
+    if (hi >= kNumLabels)
+      throw Error(parsing_path + ": label " + std::to_string(static_cast<int>(hi)) +
+                  " found, expected CelebAMask-HQ labels 0..18");
+  }
+  if (files.normals) {
+    s.normal_front = read_png(join(dir, "normal_front.png"), 3, res, render::ResizeMode::kImage);
+    s.normal_back = read_png(join(dir, "normal_back.png"), 3, res, render::ResizeMode::kImage);
+  }
+  if (files.samples) {
+    const std::string npy = join(dir, "sdf_samples.npy");
+    if (!fs::is_regular_file(npy)) throw Error(npy + ": missing file");
+    std::vector<int64_t> shape;
+    auto rows = std::make_shared<std::vector<float>>(read_npy_as<float>(npy, &shape, {-1, 5}));
+    s.rows = rows;
+    s.n = shape[0];
+    if (s.n == 0) throw Error(npy + ": NPY shape is [0, 5], expected [N, 5] with N >= 1");
+    for (size_t i = 0; i < rows->size(); ++i)
+      if (!std::isfinite((*rows)[i]))
+        throw Error(npy + ": row " + std::to_string(i / 5) + " column " + std::to_string(i % 5) +
+                    " is not finite");
+  }
 
   const std::string meta = join(dir, "meta.json");
   if (!fs::is_regular_file(meta)) throw Error(meta + ": missing file");
@@ -209,6 +230,9 @@ void validate(const PairDatasetOptions& o) {
                 ", expected >= -1 (-1: no budget, 0: none kept, > 0: MiB)");
   if (o.cache_mb() < 0)
     throw Error("PairDatasetOptions::cache_mb is " + std::to_string(o.cache_mb()) + ", expected >= 0 (0: off)");
+  if (o.fields() == 0 || (o.fields() & ~kAllPairFields) != 0)
+    throw Error("PairDatasetOptions::fields is " + std::to_string(o.fields()) +
+                ", expected a non-empty OR of PairField bits (1..." + std::to_string(kAllPairFields) + ")");
   if (!(o.uniform_clamp() >= 0))
     throw Error("PairDatasetOptions::uniform_clamp is " + std::to_string(o.uniform_clamp()) +
                 ", expected >= 0 (0: no clamp)");
@@ -375,7 +399,7 @@ PairSample PairDataset::load(size_t index, int64_t epoch) const {
     if (cached) {
       raw = *cached;  // shares the pixels (the warps below make new ones) and the rows
     } else {
-      raw = load_raw(index_->dirs[index], id, o.resolution());
+      raw = load_raw(index_->dirs[index], id, o.resolution(), RawFiles::of(o));
       if (o.cache_mb() > 0) {
         std::lock_guard<std::mutex> lock(index_->cache_mutex);
         const size_t bytes = raw.bytes();
@@ -393,10 +417,12 @@ PairSample PairDataset::load(size_t index, int64_t epoch) const {
   std::mt19937_64 aug_rng = make_rng({seed, item, ep, 1});
   const Similarity sim = draw_similarity(o.augment(), aug_rng);
 
-  const int h = raw.image.rows, w = raw.image.cols;
+  const uint32_t fields = o.fields();
+  const bool want_points = (fields & kPairPoints) != 0;
+  const int h = static_cast<int>(o.resolution()), w = h;  // every map was resized to it
   // The columns the reconstruction keeps, in the sample's own frame (before the warp).
   cv::Mat keep;
-  if (o.face_columns()) {
+  if (o.face_columns() && want_points) {
     keep = cv::Mat(h, w, CV_8UC1);
     for (int r = 0; r < h; ++r)
       for (int c = 0; c < w; ++c) keep.at<uint8_t>(r, c) = is_face_label(raw.parsing.at<uint8_t>(r, c)) ? 1 : 0;
@@ -416,6 +442,7 @@ PairSample PairDataset::load(size_t index, int64_t epoch) const {
     const cv::Mat m = (cv::Mat_<double>(2, 3) << a[0], a[1], a[2], a[3], a[4], a[5]);
     const cv::Size size(w, h);
     auto warp = [&](cv::Mat& img, int interp) {
+      if (img.empty()) return;  // a field not loaded
       cv::Mat out;
       cv::warpAffine(img, out, m, size, interp, cv::BORDER_CONSTANT, cv::Scalar::all(0));
       img = out;
@@ -431,33 +458,40 @@ PairSample PairDataset::load(size_t index, int64_t epoch) const {
   s.index = static_cast<int64_t>(index);
   s.id = id;
   const size_t hw = static_cast<size_t>(h) * w;
-  s.input = torch::empty({4, h, w}, torch::kFloat32);
-  s.image = torch::empty({3, h, w}, torch::kFloat32);
-  s.mask = torch::empty({1, h, w}, torch::kFloat32);
-  s.parsing = torch::empty({h, w}, torch::kInt64);
-  float* in = s.input.data_ptr<float>();
-  float* im = s.image.data_ptr<float>();
-  float* mk = s.mask.data_ptr<float>();
-  int64_t* lb = s.parsing.data_ptr<int64_t>();
-  for (int r = 0; r < h; ++r) {
-    const cv::Vec3b* px = raw.image.ptr<cv::Vec3b>(r);
-    const uint8_t* pl = raw.parsing.ptr<uint8_t>(r);
+  if (fields & kPairInput) s.input = torch::empty({4, h, w}, torch::kFloat32);
+  if (fields & kPairImage) s.image = torch::empty({3, h, w}, torch::kFloat32);
+  if (fields & kPairMask) s.mask = torch::empty({1, h, w}, torch::kFloat32);
+  if (fields & kPairParsing) s.parsing = torch::empty({h, w}, torch::kInt64);
+  float* in = s.input.defined() ? s.input.data_ptr<float>() : nullptr;
+  float* im = s.image.defined() ? s.image.data_ptr<float>() : nullptr;
+  float* mk = s.mask.defined() ? s.mask.data_ptr<float>() : nullptr;
+  int64_t* lb = s.parsing.defined() ? s.parsing.data_ptr<int64_t>() : nullptr;
+  const int rows = in || im || mk || lb ? h : 0;
+  for (int r = 0; r < rows; ++r) {
+    const cv::Vec3b* px = raw.image.empty() ? nullptr : raw.image.ptr<cv::Vec3b>(r);
+    const uint8_t* pl = raw.parsing.empty() ? nullptr : raw.parsing.ptr<uint8_t>(r);
     for (int c = 0; c < w; ++c) {
       const size_t k = static_cast<size_t>(r) * w + c;
-      const int label = sim.flip ? flip_label(pl[c]) : pl[c];
+      const int label = !pl ? 0 : sim.flip ? flip_label(pl[c]) : pl[c];
       const float on = is_face_label(label) ? 1.0f : 0.0f;
-      lb[k] = label;
-      mk[k] = on;
+      if (lb) lb[k] = label;
+      if (mk) mk[k] = on;
+      if (!px) continue;
       for (int ch = 0; ch < 3; ++ch) {
         const float v = px[c][2 - ch] / 127.5f - 1.0f;  // BGR -> RGB
-        im[ch * hw + k] = v;
-        in[ch * hw + k] = on * v;
+        if (im) im[ch * hw + k] = v;
+        if (in) in[ch * hw + k] = on * v;
       }
-      in[3 * hw + k] = on * static_cast<float>(kLabelGroup[label]) * 20.0f / 255.0f;
+      if (in) in[3 * hw + k] = on * static_cast<float>(kLabelGroup[label]) * 20.0f / 255.0f;
     }
   }
-  s.normal_front = decode_normal_map(raw.normal_front, sim.flip);
-  s.normal_back = decode_normal_map(raw.normal_back, sim.flip);
+  if (fields & kPairNormals) {
+    s.normal_front = decode_normal_map(raw.normal_front, sim.flip);
+    s.normal_back = decode_normal_map(raw.normal_back, sim.flip);
+  }
+  s.calib = matrix4({1, 0, 0, 0, 0, -1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1});
+  s.augmentation = matrix4(sim.cube_matrix());
+  if (!want_points) return s;
 
   const int64_t n = o.points_per_item();
   s.points = torch::empty({n, 3}, torch::kFloat32);
@@ -522,9 +556,6 @@ PairSample PairDataset::load(size_t index, int64_t epoch) const {
       d[i] = db[i] = static_cast<float>(sim.scale * v);
     }
   }
-
-  s.calib = matrix4({1, 0, 0, 0, 0, -1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1});
-  s.augmentation = matrix4(sim.cube_matrix());
   return s;
 }
 

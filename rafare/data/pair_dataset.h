@@ -27,6 +27,19 @@ class Mat;
 
 namespace rafare {
 
+// The PairSample fields a dataset fills (bits of PairDatasetOptions::fields).
+// A stage reads only some of them: the SDF stages the input and the points,
+// the normal nets the image, the mask and the normal maps.
+enum PairField : uint32_t {
+  kPairInput = 1u << 0,    // input (decodes image.png and parsing.png)
+  kPairImage = 1u << 1,    // image (image.png)
+  kPairMask = 1u << 2,     // mask (parsing.png)
+  kPairParsing = 1u << 3,  // parsing (parsing.png)
+  kPairNormals = 1u << 4,  // normal_front and normal_back (their PNGs)
+  kPairPoints = 1u << 5,   // points, sdf and sdf_box (sdf_samples.npy; mesh.obj for uniform / surface points)
+};
+constexpr uint32_t kAllPairFields = (1u << 6) - 1;
+
 struct PairDatasetOptions {
   PairDatasetOptions() = default;
   PairDatasetOptions(std::string root, std::string split) : root_(std::move(root)), split_(std::move(split)) {}
@@ -76,6 +89,14 @@ struct PairDatasetOptions {
   TORCH_ARG(bool, face_columns) = false;
   TORCH_ARG(int64_t, face_dilation) = 13;
   TORCH_ARG(AugmentOptions, augment);
+  // The fields load() fills, an OR of PairField bits (not 0); the others stay
+  // undefined tensors and their files are not decoded at load (construction
+  // still checks every file exists, and skip_bad_samples still decodes them
+  // all, so a split keeps the same samples whatever the fields). The filled
+  // fields are the same, bit for bit, as with every field: the point draws and
+  // the augmentation have their own random streams. calib, augmentation,
+  // index and id are always filled.
+  TORCH_ARG(uint32_t, fields) = kAllPairFields;
   // > 0: decoded samples (the resized images and sdf_samples.npy, about 1.7 MB
   // each at 256 px) are kept in memory, shared by all copies and workers, until
   // this many MiB are used, so later epochs do not decode PNGs again. 0: off.
@@ -98,7 +119,8 @@ struct PairDatasetOptions {
   TORCH_ARG(uint64_t, seed) = 0;
 };
 
-// One item. H = W = resolution, N = points_per_item. All tensors are CPU.
+// One item. H = W = resolution, N = points_per_item. All tensors are CPU; a
+// field outside PairDatasetOptions::fields is an undefined tensor.
 struct PairSample {
   // float32 [4, H, W]: R, G, B in [-1, 1] (v / 127.5 - 1) and the semantic channel
   // kLabelGroup[label] * 20 / 255, all four multiplied by `mask`. RGB order, while

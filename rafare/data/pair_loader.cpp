@@ -18,7 +18,14 @@ std::vector<int64_t> dims(const torch::Tensor& t) { return t.sizes().vec(); }
 torch::Tensor stack(const std::vector<PairSample>& samples, const char* field,
                     torch::Tensor PairSample::*member) {
   const torch::Tensor& first = samples.front().*member;
-  if (!first.defined()) throw Error(std::string("collate: sample '") + samples.front().id + "' has no " + field);
+  if (!first.defined()) {
+    // A field the dataset does not load (PairDatasetOptions::fields): undefined in every sample.
+    for (const PairSample& s : samples)
+      if ((s.*member).defined())
+        throw Error(std::string("collate: sample '") + samples.front().id + "' has no " + field + ", sample '" +
+                    s.id + "' has one (samples of datasets with different fields)");
+    return {};
+  }
   std::vector<int64_t> shape = dims(first);
   shape.insert(shape.begin(), static_cast<int64_t>(samples.size()));
   torch::Tensor out = torch::empty(shape, first.options());

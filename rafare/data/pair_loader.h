@@ -25,7 +25,8 @@
 namespace rafare {
 
 // PairSample fields stacked along a new leading batch dimension B; shapes as in
-// PairSample with B prepended. All tensors CPU, contiguous.
+// PairSample with B prepended. All tensors CPU, contiguous; a field the
+// dataset does not load (PairDatasetOptions::fields) is undefined.
 struct PairBatch {
   torch::Tensor input;         // float32 [B, 4, H, W]
   torch::Tensor image;         // float32 [B, 3, H, W]
@@ -45,8 +46,9 @@ struct PairBatch {
 };
 
 // Stacks samples (>= 1, equal shapes per field). Copies with memcpy rather than
-// torch::stack so that worker threads never start intra-op thread pools.
-// Throws rafare::Error naming the sample and field whose shape or dtype differs.
+// torch::stack so that worker threads never start intra-op thread pools. A
+// field undefined in every sample stays undefined. Throws rafare::Error naming
+// the sample and field whose shape or dtype differs, or that only some define.
 PairBatch collate(const std::vector<PairSample>& samples);
 
 // Items [begin, end) of a batch (views of its tensors; undefined fields stay

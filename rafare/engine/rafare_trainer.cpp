@@ -52,7 +52,7 @@ PairBatch to_device(PairBatch b, const torch::Device& d, at::ScalarType dtype) {
   if (d.is_cpu() && dtype == at::kFloat) return b;
   for (at::Tensor* t : {&b.input, &b.image, &b.mask, &b.parsing, &b.points, &b.sdf, &b.sdf_box, &b.normal_front,
                         &b.normal_back, &b.calib})
-    *t = t->is_floating_point() ? t->to(d, dtype) : t->to(d);
+    if (t->defined()) *t = t->is_floating_point() ? t->to(d, dtype) : t->to(d);
   return b;
 }
 
@@ -140,7 +140,10 @@ RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
         .uniform_clamp(sc.uniform_clamp)
         .surface_fraction(sc.surface_fraction)
         .surface_sigma(sc.surface_sigma)
-        .face_columns(sc.face_columns);
+        .face_columns(sc.face_columns)
+        // only what the stage's step reads: the SDF stages never look at the
+        // image, parsing or normal maps, the normal nets never at the points
+        .fields(sc.name == "normals" ? kPairImage | kPairMask | kPairNormals : kPairInput | kPairPoints);
     d->dataset = std::make_unique<PairDataset>(o);
     d->loader = std::make_unique<PairDataLoader>(make_data_loader(
         *d->dataset, static_cast<size_t>(sc.batch_size / world), workers, true, seed + 17, true, shard));

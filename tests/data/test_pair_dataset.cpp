@@ -637,6 +637,73 @@ TEST_F(PairDatasetTest, ProjectedSurfacePointsSeeTheSameColourAndLabel) {
   }
 }
 
+// The trainer loads only what each stage reads (kPairInput | kPairPoints for
+// the SDF stages, kPairImage | kPairMask | kPairNormals for the normal nets):
+// those fields must be the ones every field gives, bit for bit, under
+// augmentation, face columns and uniform points, and the others undefined.
+TEST_F(PairDatasetTest, FieldsFillOnlyTheirTensorsBitForBit) {
+  write_dataset(root_, make_ids(3));
+  for (const std::string& id : make_ids(3)) geometry::write_obj(sample_file(id, "mesh.obj"), fine_sphere());
+  auto o = opts(300);
+  o.augment(AugmentOptions().enabled(true)).face_columns(true).uniform_fraction(0.2).uniform_clamp(0.04);
+  PairDataset all(o);
+  using Field = at::Tensor PairSample::*;
+  const std::vector<std::pair<uint32_t, std::vector<Field>>> cases = {
+      {kPairInput | kPairPoints, {&PairSample::input, &PairSample::points, &PairSample::sdf, &PairSample::sdf_box}},
+      {kPairImage | kPairMask | kPairNormals,
+       {&PairSample::image, &PairSample::mask, &PairSample::normal_front, &PairSample::normal_back}},
+      {kPairParsing, {&PairSample::parsing}},
+      {kPairPoints, {&PairSample::points, &PairSample::sdf, &PairSample::sdf_box}},
+  };
+  const std::vector<Field> every = {&PairSample::input,  &PairSample::image,        &PairSample::mask,
+                                    &PairSample::parsing, &PairSample::points,      &PairSample::sdf,
+                                    &PairSample::sdf_box, &PairSample::normal_front, &PairSample::normal_back};
+  for (const auto& [fields, filled] : cases) {
+    auto of = o;
+    of.fields(fields);
+    of.cache_mb(fields == kPairPoints ? 64 : 0);  // and from the decoded-sample cache
+    PairDataset some(of);
+    for (int64_t epoch : {0, 3})
+      for (size_t i = 0; i < 3; ++i) {
+        const PairSample a = all.load(i, epoch), b = some.load(i, epoch), again = some.load(i, epoch);
+        for (Field f : every) {
+          const bool want = std::find(filled.begin(), filled.end(), f) != filled.end();
+          ASSERT_EQ((b.*f).defined(), want) << "fields " << fields << " item " << i;
+          if (want) {
+            EXPECT_TRUE(torch::equal(b.*f, a.*f)) << "fields " << fields << " item " << i << " epoch " << epoch;
+            EXPECT_TRUE(torch::equal(again.*f, a.*f));
+          }
+        }
+        EXPECT_TRUE(torch::equal(b.calib, a.calib));
+        EXPECT_TRUE(torch::equal(b.augmentation, a.augmentation));
+        EXPECT_EQ(b.id, a.id);
+      }
+    // A batch of such samples leaves the others undefined; a mix is refused by name.
+    const PairBatch batch = collate({some.get(0), some.get(1)});
+    EXPECT_EQ(batch.input.defined(), (fields & kPairInput) != 0);
+    EXPECT_EQ(batch.normal_back.defined(), (fields & kPairNormals) != 0);
+    EXPECT_TRUE(batch.calib.defined());
+    const PairBatch part = slice_batch(batch, 1, 2);
+    EXPECT_EQ(part.image.defined(), (fields & kPairImage) != 0);
+  }
+  auto oi = o;
+  oi.fields(kPairImage);
+  const std::string msg = error_of([&] { collate({PairDataset(oi).get(0), all.get(1)}); });
+  EXPECT_NE(msg.find("collate: sample 's1000' has no input, sample 's1001' has one"), std::string::npos) << msg;
+  for (uint32_t bad : {0u, kAllPairFields + 1}) {
+    auto ob = o;
+    ob.fields(bad);
+    const std::string m = error_of([&] { PairDataset ds(ob); });
+    EXPECT_NE(m.find("PairDatasetOptions::fields is " + std::to_string(bad)), std::string::npos) << m;
+  }
+  // Undecoded files are still checked at construction.
+  auto on = o;
+  on.fields(kPairPoints);
+  fs::remove(sample_file("s1001", "normal_back.png"));
+  EXPECT_NE(error_of([&] { PairDataset ds(on); }).find(sample_file("s1001", "normal_back.png") + ": missing file"),
+            std::string::npos);
+}
+
 TEST_F(PairDatasetTest, CollateStacksEveryField) {
   write_dataset(root_, make_ids(3));
   PairDataset ds(opts(100));
