@@ -1,5 +1,5 @@
-# The demo (configs/demo.yaml: f_base reading a quarter of the image, 16
-# images a step) on embedded_full's data (seed 7, 960 samples), its base
+# The demo of 2026-12-24 (configs/demo_720.yaml: f_base reading a quarter of
+# the image, 16 images a step) on embedded_full's data (seed 7, 960 samples), its base
 # trained 6250 iterations instead of 5328 (about 22 min on 2 cores). It is the
 # config the demo's recipe was measured with first: CD 7-12% below
 # demo_480's f_base on each of seven datasets, and with the full model 0.688x
@@ -10,7 +10,7 @@
 #   build/bin/rafare make-dataset --out datasets/embedded_full --count 960 --resolution 512 \
 #     --grid 256 --band 0.04 --points 50000 --seed 7
 #   build/bin/train --config configs/embedded_fast.yaml     # into experiments/embedded_fast
-_base_: demo.yaml
+_base_: demo_720.yaml
 
 data:
   root: "datasets/embedded_full"

@@ -3,12 +3,13 @@
 # the embedded procedural pseudo-pair dataset in datasets/embedded (once; it is
 # deterministic for its seed), print its summary, load it through the training
 # loader, train configs/demo.yaml (quick.yaml with a deeper, wider, longer
-# f_base reading a quarter of the image, 16 images a step; base -> fine ->
-# normals, about 28 minutes on 2 cores) into
+# f_base reading a quarter of the image, 16 images a step, the SDF stages
+# under bfloat16 autocast where the CPU has AVX512-BF16; base -> fine ->
+# normals, about NN minutes on 2 cores) into
 # experiments/demo, export its deployment bundle, then reconstruct and
 # evaluate the test split (FaceScape protocol) level by level (f_base,
 # f_base + f_fine, all three) beside the mean-shape baseline.
-#   tools/demo.sh            # 720 samples at 512 px (576 / 72 / 72)
+#   tools/demo.sh            # 960 samples at 512 px (864 / 48 / 48)
 #   RAFARE_DEMO_COUNT=8 tools/demo.sh
 #   RAFARE_DEMO_TRAIN=0 tools/demo.sh   # data only
 set -euo pipefail
@@ -17,14 +18,16 @@ cd "$(dirname "$0")/.."
 
 bin=build/bin/rafare
 out=datasets/embedded
-count="${RAFARE_DEMO_COUNT:-720}"
+count="${RAFARE_DEMO_COUNT:-960}"
+# val and test each the last 5% (configs/demo.yaml trains on the other 90%)
+holdout=0.05
 if [ -f "$out/dataset.yaml" ] && grep -q "^count: $count$" "$out/dataset.yaml" &&
-   grep -q "^generator_version: 3$" "$out/dataset.yaml"; then
+   grep -q "^generator_version: 3$" "$out/dataset.yaml" && grep -q "^holdout: $holdout$" "$out/dataset.yaml"; then
   echo "demo: $out already holds the embedded dataset ($count samples)"
 else
   echo "demo: generating $count samples into $out"
   "$bin" make-dataset --out "$out" --count "$count" --resolution 512 --grid 256 --band 0.04 \
-    --points 50000 --seed 0 --overwrite --timing
+    --points 50000 --seed 0 --holdout "$holdout" --overwrite --timing
 fi
 "$bin" dataset-info "$out"
 # Every item through the training loader (rafare/data), augmentation on for train.
@@ -35,7 +38,7 @@ fi
 # interrupted one resumes from its last checkpoint; anything else retrains.
 run=experiments/demo
 config=configs/demo.yaml
-stamp=$(cat "$config" configs/demo_480.yaml configs/quick.yaml configs/base.yaml configs/data/embedded.yaml "$out/dataset.yaml" | sha256sum | cut -c1-16)
+stamp=$(cat "$config" configs/demo_720.yaml configs/demo_480.yaml configs/quick.yaml configs/base.yaml configs/data/embedded.yaml "$out/dataset.yaml" | sha256sum | cut -c1-16)
 if [ -f "$run/DONE" ] && [ "$(cat "$run/DONE")" = "$stamp" ]; then
   echo "demo: $run already holds the trained demo model"
 elif [ -f "$run/checkpoints/last" ] && [ ! -f "$run/DONE" ] && [ "$(cat "$run/STAMP" 2>/dev/null)" = "$stamp" ]; then

@@ -104,20 +104,19 @@ TEST(Configs, Demo480IsQuickWithADeeperWiderCodedLongerTruncatedBaseAndTheResidu
   EXPECT_EQ(resolve_work_dir(load("demo_480.yaml")), "experiments/demo_480");
 }
 
-// The demo is demo_480.yaml on the 720-sample embedded dataset (1.5 times
-// the training images) in the same training time: f_base reads a quarter of
+// The previous demo is demo_480.yaml on a 720-sample embedded dataset (1.5
+// times the training images) in the same training time: f_base reads a quarter of
 // the image and takes 16 images a step for the same iterations, its LR steps
 // at the same fractions of the run; f_fine's LR step falls within its run,
 // and the normal nets' 7 epochs are pix2pixHD's whole schedule (4 at the LR,
 // 3 decaying; none at LR 0).
-TEST(Configs, DemoIsDemo480AtAQuarterImageOnMoreImages) {
-  const Config old_demo = load("demo_480.yaml"), demo = load("demo.yaml");
+TEST(Configs, Demo720IsDemo480AtAQuarterImageOnMoreImages) {
+  const Config old_demo = load("demo_480.yaml"), demo = load("demo_720.yaml");
   EXPECT_EQ(differing_keys(demo, old_demo),
             (std::set<std::string>{"data.root", "data.cache_mb", "model.base.input_downsample", "train.base.batch_size",
                                    "train.base.lr_steps", "train.fine.lr_steps", "train.normals.niter",
                                    "train.normals.niter_decay"}));
-  // the schema's default root: the embedded dataset tools/demo.sh makes
-  EXPECT_EQ(demo.get_string("data.root"), load("quick.yaml").get_string("data.root"));
+  EXPECT_EQ(demo.get_string("data.root"), "datasets/embedded_720");
   EXPECT_EQ(demo.get_int("model.base.input_downsample"), 2 * old_demo.get_int("model.base.input_downsample"));
   const int64_t old_images = dataset::split_sizes(480)[0], demo_images = dataset::split_sizes(720)[0];
   ASSERT_EQ(demo_images, 576);
@@ -154,6 +153,53 @@ TEST(Configs, DemoIsDemo480AtAQuarterImageOnMoreImages) {
   EXPECT_EQ(n.epochs, 7);
   EXPECT_EQ(schedule.epochs_with_lr(), n.epochs);
   EXPECT_EQ(demo.get_int("train.normals.niter"), 4);
+  EXPECT_EQ(resolve_work_dir(demo), "experiments/demo_720");
+}
+
+// The demo is demo_720.yaml on 960 samples split 864 / 48 / 48 (1.5 times the
+// training images), the SDF stages under bfloat16 autocast where the CPU has
+// it: f_base 6000 iterations, its LR steps at demo_720's fractions of the
+// run, f_fine's at its iteration 864, the nets 4 epochs (the last at half
+// the LR), as session 39's 864-image run was measured.
+TEST(Configs, DemoIsDemo720On864ImagesUnderBfloat16) {
+  const Config old_demo = load("demo_720.yaml"), demo = load("demo.yaml");
+  EXPECT_EQ(differing_keys(demo, old_demo),
+            (std::set<std::string>{"data.root", "data.cache_mb", "train.base.precision", "train.base.max_iters",
+                                   "train.base.lr_steps", "train.fine.precision", "train.fine.lr_steps",
+                                   "train.normals.epochs", "train.normals.niter", "train.normals.niter_decay"}));
+  // the schema's default root: the embedded dataset tools/demo.sh makes
+  EXPECT_EQ(demo.get_string("data.root"), load("quick.yaml").get_string("data.root"));
+  EXPECT_EQ(demo.get_string("train.base.precision"), "auto");
+  EXPECT_EQ(demo.get_string("train.fine.precision"), "auto");
+  const int64_t old_images = dataset::split_sizes(720)[0], demo_images = dataset::split_sizes(960, 0.05)[0];
+  ASSERT_EQ(demo_images, 864);
+  EXPECT_EQ(dataset::split_sizes(960, 0.05)[2], 48);
+  // every decoded training sample fits the cache (at most 1.7 MiB each at 256 px)
+  EXPECT_GE(demo.get_int("data.cache_mb"), demo_images * 17 / 10);
+  const TrainConfig o = train_config_from(old_demo), d = train_config_from(demo);
+  ASSERT_EQ(d.stages.size(), 3u);
+  const StageConfig &ob = o.stages[0], &db = d.stages[0];
+  ASSERT_EQ(db.name, "base");
+  EXPECT_EQ(db.batch_size, ob.batch_size);
+  EXPECT_EQ(db.max_iters, 6000);
+  ASSERT_EQ(demo_images % db.batch_size, 0);
+  const std::vector<int64_t>& old_steps = old_demo.get_int_list("train.base.lr_steps");
+  const std::vector<int64_t>& steps = demo.get_int_list("train.base.lr_steps");
+  ASSERT_EQ(steps.size(), old_steps.size());
+  for (size_t i = 0; i < steps.size(); ++i)
+    EXPECT_NEAR(double(steps[i] * (demo_images / db.batch_size)) / db.max_iters,
+                double(old_steps[i] * (old_images / ob.batch_size)) / ob.max_iters, 0.005);
+  const StageConfig& f = d.stages[1];
+  ASSERT_EQ(f.name, "fine");
+  EXPECT_EQ(f.max_iters, o.stages[1].max_iters);
+  EXPECT_EQ(demo.get_int_list("train.fine.lr_steps")[0] * (demo_images / f.batch_size), 864);
+  const StageConfig& n = d.stages[2];
+  ASSERT_EQ(n.name, "normals");
+  const int64_t per_epoch = demo_images / n.batch_size, last = n.iterations(per_epoch) - 1;
+  EXPECT_EQ(last + 1, 4 * per_epoch);
+  const LrSchedule schedule(n.schedule);
+  EXPECT_DOUBLE_EQ(schedule.lr_at(last, per_epoch), 0.5 * schedule.lr_at(0, per_epoch));
+  EXPECT_EQ(schedule.epochs_with_lr(), n.epochs);
   EXPECT_EQ(resolve_work_dir(demo), "experiments/demo");
 }
 
@@ -207,12 +253,12 @@ TEST(Configs, EmbeddedFullIsDemoLongOnTwiceTheImages) {
   EXPECT_EQ(resolve_work_dir(full), "experiments/embedded_full");
 }
 
-// embedded_fast.yaml is the demo on embedded_full's data (seed 7, 768
+// embedded_fast.yaml is demo_720 (the demo of 2026-12-24) on embedded_full's data (seed 7, 768
 // training images) with its base trained 6250 iterations instead of 5328,
 // its LR steps at the demo's (demo_480's) fractions of the run, f_fine's at
 // embedded_full's iteration.
 TEST(Configs, EmbeddedFastIsTheDemoOnSeed7sDataTrainedLonger) {
-  const Config demo = load("demo.yaml"), fast = load("embedded_fast.yaml"), full = load("embedded_full.yaml");
+  const Config demo = load("demo_720.yaml"), fast = load("embedded_fast.yaml"), full = load("embedded_full.yaml");
   EXPECT_EQ(differing_keys(fast, demo),
             (std::set<std::string>{"data.root", "data.cache_mb", "train.base.max_iters", "train.base.lr_steps",
                                    "train.fine.lr_steps", "train.normals.epochs", "train.normals.niter",
