@@ -134,16 +134,7 @@ RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
     auto d = std::make_unique<StageData>();
     d->config = sc;
     d->precision = resolve_precision(sc, train_.device, nn::cpu_has_bf16());
-    PairDatasetOptions o = pair_dataset_options_from_config(config, config.get_string("data.train_split"));
-    if (sc.points > 0) o.points_per_item(sc.points);
-    o.uniform_fraction(sc.uniform_fraction)
-        .uniform_clamp(sc.uniform_clamp)
-        .surface_fraction(sc.surface_fraction)
-        .surface_sigma(sc.surface_sigma)
-        .face_columns(sc.face_columns)
-        // only what the stage's step reads: the SDF stages never look at the
-        // image, parsing or normal maps, the normal nets never at the points
-        .fields(sc.name == "normals" ? kPairImage | kPairMask | kPairNormals : kPairInput | kPairPoints);
+    const PairDatasetOptions o = stage_dataset_options(config, sc);
     d->dataset = std::make_unique<PairDataset>(o);
     d->loader = std::make_unique<PairDataLoader>(make_data_loader(
         *d->dataset, static_cast<size_t>(sc.batch_size / world), workers, true, seed + 17, true, shard));

@@ -7,6 +7,8 @@
 
 #include "rafare/core/config.h"
 #include "rafare/core/error.h"
+#include "rafare/data/pair_dataset.h"
+#include "rafare/data/pair_dataset_config.h"
 
 namespace rafare {
 
@@ -83,6 +85,17 @@ TrainConfig train_config_from(const Config& c) {
   t.deterministic = c.get_bool("runtime.deterministic");
   t.threads = c.get_int("runtime.threads");
   return t;
+}
+
+PairDatasetOptions stage_dataset_options(const Config& config, const StageConfig& sc) {
+  PairDatasetOptions o = pair_dataset_options_from_config(config, config.get_string("data.train_split"));
+  if (sc.points > 0) o.points_per_item(sc.points);
+  return o.uniform_fraction(sc.uniform_fraction)
+      .uniform_clamp(sc.uniform_clamp)
+      .surface_fraction(sc.surface_fraction)
+      .surface_sigma(sc.surface_sigma)
+      .face_columns(sc.face_columns)
+      .fields(sc.name == "normals" ? kPairImage | kPairMask | kPairNormals : kPairInput | kPairPoints);
 }
 
 nn::Precision resolve_precision(const StageConfig& s, const std::string& device, bool cpu_has_bf16) {

@@ -18,6 +18,7 @@ class Optimizer;
 namespace rafare {
 
 class Config;
+struct PairDatasetOptions;
 
 // train.<name>.* of one stage.
 struct StageConfig {
@@ -73,6 +74,14 @@ std::string resolve_work_dir(const Config& config);
 // `cpu_has_bf16` is the CPU's answer (nn::cpu_has_bf16(), a parameter so that
 // tests can ask for either).
 nn::Precision resolve_precision(const StageConfig& stage, const std::string& device, bool cpu_has_bf16);
+
+// A stage's training data: data.* for data.train_split
+// (pair_dataset_options_from_config) with the stage's points per item, point
+// sources (uniform and surface fractions, clamp, sigma) and face columns, and
+// only the fields its step reads: kPairInput | kPairPoints for base and fine
+// (the image, parsing and normal maps never reach f_base or f_fine),
+// kPairImage | kPairMask | kPairNormals for normals.
+PairDatasetOptions stage_dataset_options(const Config& config, const StageConfig& stage);
 
 // An RMSprop (alpha 0.99, eps 1e-8, no momentum or weight decay, PyTorch's
 // defaults as the released code uses) or Adam (betas from the config) over

@@ -1,6 +1,7 @@
-// train.* keys to StageConfig and the stage's compute precision
+// train.* keys to StageConfig, the stage's compute precision
 // (train.<stage>.precision): which precision each setting trains in on which
-// device and CPU, and the refusals, each naming the key and the choices.
+// device and CPU, and the refusals, each naming the key and the choices; and
+// the stage's training data options.
 #include "rafare/engine/train_config.h"
 
 #include <gtest/gtest.h>
@@ -10,6 +11,7 @@
 
 #include "rafare/core/config.h"
 #include "rafare/core/rafare_schema.h"
+#include "rafare/data/pair_dataset.h"
 #include "tests/expect_error.h"
 
 using namespace rafare;
@@ -59,4 +61,29 @@ TEST(TrainConfig, Bf16OnACpuWithoutItIsRefusedNamingTheKeyAndTheWayOut) {
 TEST(TrainConfig, ThePrecisionKeyTakesItsChoicesOnlyAndOnlyOnTheSdfStages) {
   expect_mentions(error_of([] { quick({"train.base.precision=fp16"}); }), {"train.base.precision", "fp16", "bf16"});
   expect_mentions(error_of([] { quick({"train.normals.precision=bf16"}); }), {"train.normals.precision"});
+}
+
+// A stage's training data: the stage's points and point sources over data.*,
+// and only the fields its step reads (the others are neither decoded nor
+// collated: PairDatasetTest.FieldsFillOnlyTheirTensorsBitForBit).
+TEST(TrainConfig, EachStagesDataFillsOnlyWhatItsStepReads) {
+  const Config c = quick({"train.base.points=700", "train.base.uniform_fraction=0.1", "train.base.uniform_clamp=0.04",
+                          "train.base.face_columns=true", "train.fine.surface_fraction=0.5"});
+  const TrainConfig t = train_config_from(c);
+  ASSERT_EQ(t.stages.size(), 3u);
+  const PairDatasetOptions base = stage_dataset_options(c, t.stages[0]), fine = stage_dataset_options(c, t.stages[1]),
+                           normals = stage_dataset_options(c, t.stages[2]);
+  EXPECT_EQ(base.root(), c.get_string("data.root"));
+  EXPECT_EQ(base.split(), c.get_string("data.train_split"));
+  EXPECT_EQ(base.points_per_item(), 700);
+  EXPECT_DOUBLE_EQ(base.uniform_fraction(), 0.1);
+  EXPECT_DOUBLE_EQ(base.uniform_clamp(), 0.04);
+  EXPECT_TRUE(base.face_columns());
+  EXPECT_DOUBLE_EQ(fine.surface_fraction(), 0.5);
+  EXPECT_FALSE(fine.face_columns());
+  EXPECT_EQ(fine.points_per_item(), t.stages[1].points);
+  EXPECT_EQ(base.fields(), kPairInput | kPairPoints);
+  EXPECT_EQ(fine.fields(), kPairInput | kPairPoints);
+  EXPECT_EQ(normals.fields(), kPairImage | kPairMask | kPairNormals);
+  EXPECT_TRUE(base.augment().enabled() == c.get_bool("data.augment.enabled"));
 }
