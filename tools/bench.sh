@@ -45,6 +45,13 @@ echo
 echo "## the SDF stages' training step in fp32 and under bf16 autocast (configs/demo.yaml's nets and batch), 2 threads"
 RAFARE_THREADS=2 "$bin/bench_precision" --rounds 5 --steps 10
 echo
+echo "## each training stage's loader: every field against the fields its step reads (configs/demo.yaml), 2 threads"
+if [ -f datasets/embedded/dataset.yaml ]; then
+  for stage in base normals; do RAFARE_THREADS=2 "$bin/bench_loader" --stage "$stage" --rounds 5 --epochs 4; done
+else
+  echo "bench_loader: skipped, datasets/embedded is not made (./tools/demo.sh makes it)"
+fi
+echo
 echo "## SDF head queries against the sgemm ceiling (paper-size head, 2.1 MFLOP per point), 2 threads"
 RAFARE_THREADS=2 "$bin/bench_mlp_query" 2
 echo
