@@ -5,7 +5,7 @@
 # loader, train configs/demo.yaml (quick.yaml with a deeper, wider, longer
 # f_base reading a quarter of the image, 16 images a step, the SDF stages
 # under bfloat16 autocast where the CPU has AVX512-BF16; base -> fine ->
-# normals, about NN minutes on 2 cores) into
+# normals, 25-31 minutes on 2 cores) into
 # experiments/demo, export its deployment bundle, then reconstruct and
 # evaluate the test split (FaceScape protocol) level by level (f_base,
 # f_base + f_fine, all three) beside the mean-shape baseline.
