@@ -8,8 +8,9 @@
 # float32 elsewhere, where the demo takes longer) and from each stage's loader
 # filling only what its step reads: the base's loop about 1.3x faster, so
 # that f_base takes 6000 iterations of 864 images where demo_720 took 5328 of
-# 576 (in float32, session 39: 0.705x the mean shape's CD pooled over seeds
-# 1-6 against demo_720's 0.730x; experiments/ablation/diagnostics.md, "864
+# 576. Run as the demo (session 41): 0.696x the mean shape's CD pooled over
+# seeds 1-6 against demo_720's 0.730x, CD and MNE lower on all six (in
+# float32, session 39: 0.705x; experiments/ablation/diagnostics.md, "864
 # training images, 6000 iterations" and "The demo on 864 images").
 _base_: demo_720.yaml
 

@@ -69,7 +69,7 @@ cd_full=$(all "f_base + f_fine + f_norm" CD/mm); cd_mean=$(all "mean shape" CD/m
   echo "Dataset: \`$data\` ($count samples at 512 px, $(grep '^splits' "$data/dataset.yaml" | sed 's/splits: //'))."
   echo "Rows: configs/ablations/embedded/*.yaml (configs/quick.yaml plus the row's difference); evaluation:"
   echo "\`rafare evaluate\` (FaceScape-wild protocol, ground-truth parsing as input, mean-shape baseline)."
-  echo "The demo recipe's experiments, the longer configs/demo_long.yaml and configs/embedded_full.yaml, configs/demo_480.yaml (the previous demo) and configs/embedded_fast.yaml (the demo on seed 7's data, trained longer; their tables and training times) and the diagnostics of issue 11: [diagnostics.md](diagnostics.md)."
+  echo "The demo recipe's experiments, the longer configs/demo_long.yaml and configs/embedded_full.yaml, configs/demo_480.yaml and configs/demo_720.yaml (the previous demos) and configs/embedded_fast.yaml (demo_720 on seed 7's data, trained longer; their tables and training times) and the diagnostics of issue 11: [diagnostics.md](diagnostics.md)."
   echo
   cat "$out/eval/summary.md"
   echo
