@@ -33,24 +33,11 @@
 #include "rafare/data/pair_dataset.h"
 #include "rafare/data/pair_loader.h"
 #include "rafare/engine/train_config.h"
+#include "benchmarks/bench_median.h"
 
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  const size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
-int64_t bytes_of(const rafare::PairBatch& b) {
-  int64_t n = 0;
-  for (const at::Tensor* t : {&b.input, &b.image, &b.mask, &b.parsing, &b.points, &b.sdf, &b.sdf_box, &b.normal_front,
-                              &b.normal_back, &b.calib, &b.augmentation, &b.index})
-    if (t->defined()) n += static_cast<int64_t>(t->nbytes());
-  return n;
-}
 
 struct Timed {
   double seconds = 0;
@@ -65,7 +52,7 @@ Timed run_epochs(rafare::PairDataLoader& loader, int64_t first, int epochs) {
     loader.start_epoch(e);
     while (auto b = loader.next()) {
       ++t.batches;
-      t.bytes = bytes_of(*b);
+      t.bytes = b->nbytes();
     }
   }
   t.seconds = std::chrono::duration<double>(Clock::now() - start).count();
@@ -129,9 +116,9 @@ int main(int argc, char** argv) {
                   l.back(), ratio.back());
     }
     const double mib = 1024.0 * 1024.0;
-    std::printf("all_fields %.4f s/batch, %.1f MiB/batch\n", median(a), static_cast<double>(all_bytes) / mib);
-    std::printf("stage_fields %.4f s/batch, %.1f MiB/batch\n", median(l), static_cast<double>(light_bytes) / mib);
-    std::printf("stage_fields_speedup %.2fx (range %.2f-%.2fx over %d rounds)\n", median(ratio),
+    std::printf("all_fields %.4f s/batch, %.1f MiB/batch\n", bench::median(a), static_cast<double>(all_bytes) / mib);
+    std::printf("stage_fields %.4f s/batch, %.1f MiB/batch\n", bench::median(l), static_cast<double>(light_bytes) / mib);
+    std::printf("stage_fields_speedup %.2fx (range %.2f-%.2fx over %d rounds)\n", bench::median(ratio),
                 *std::min_element(ratio.begin(), ratio.end()), *std::max_element(ratio.begin(), ratio.end()), rounds);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_loader: %s\n", e.what());

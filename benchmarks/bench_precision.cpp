@@ -40,6 +40,7 @@
 #include "rafare/models/sdf_nets.h"
 #include "rafare/nn/init_weights.h"
 #include "rafare/nn/mixed_precision.h"
+#include "benchmarks/bench_median.h"
 
 namespace rm = rafare::models;
 namespace rn = rafare::nn;
@@ -47,12 +48,6 @@ namespace rn = rafare::nn;
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  const size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
 
 struct Inputs {
   at::Tensor images, points, calib, target;
@@ -87,7 +82,7 @@ double time_steps(rm::PixelAlignedNetImpl& net, torch::optim::Optimizer& opt, co
     net.clear_features();
     if (s >= 0) t.push_back(std::chrono::duration<double>(Clock::now() - t0).count());
   }
-  return median(t);
+  return bench::median(t);
 }
 
 void bench_stage(const rafare::Config& config, const rafare::ModelConfig& model, const std::string& stage,
@@ -121,8 +116,9 @@ void bench_stage(const rafare::Config& config, const rafare::ModelConfig& model,
     ratio.push_back(fp.back() / bf.back());
     std::printf("  round %d: fp32 %.4f s, bf16 %.4f s (%.2fx)\n", r + 1, fp.back(), bf.back(), ratio.back());
   }
-  std::printf("%s_step_fp32 %.4f s\n%s_step_bf16 %.4f s\n", stage.c_str(), median(fp), stage.c_str(), median(bf));
-  std::printf("%s_bf16_speedup %.2fx (range %.2f-%.2fx over %d rounds)\n", stage.c_str(), median(ratio),
+  std::printf("%s_step_fp32 %.4f s\n%s_step_bf16 %.4f s\n", stage.c_str(), bench::median(fp), stage.c_str(),
+              bench::median(bf));
+  std::printf("%s_bf16_speedup %.2fx (range %.2f-%.2fx over %d rounds)\n", stage.c_str(), bench::median(ratio),
               *std::min_element(ratio.begin(), ratio.end()), *std::max_element(ratio.begin(), ratio.end()), rounds);
 }
 

@@ -46,6 +46,14 @@ torch::Tensor stack(const std::vector<PairSample>& samples, const char* field,
 
 }  // namespace
 
+int64_t PairBatch::nbytes() const {
+  int64_t n = 0;
+  for (const torch::Tensor* t : {&input, &image, &mask, &parsing, &points, &sdf, &sdf_box, &normal_front, &normal_back,
+                                 &calib, &augmentation, &index})
+    if (t->defined()) n += static_cast<int64_t>(t->nbytes());
+  return n;
+}
+
 PairBatch slice_batch(const PairBatch& b, int64_t begin, int64_t end) {
   if (begin < 0 || end <= begin || end > b.size())
     throw Error("slice_batch: items [" + std::to_string(begin) + ", " + std::to_string(end) + ") of a batch of " +

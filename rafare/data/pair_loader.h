@@ -43,6 +43,8 @@ struct PairBatch {
   std::vector<std::string> ids;
 
   int64_t size() const { return static_cast<int64_t>(ids.size()); }
+  // Bytes the defined tensors hold.
+  int64_t nbytes() const;
 };
 
 // Stacks samples (>= 1, equal shapes per field). Copies with memcpy rather than

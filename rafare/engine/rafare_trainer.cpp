@@ -397,14 +397,6 @@ std::map<std::string, double> RafareTrainer::run_step() {
 
 namespace {
 
-int64_t bytes_of(const PairBatch& b) {
-  int64_t n = 0;
-  for (const at::Tensor* t : {&b.input, &b.image, &b.mask, &b.parsing, &b.points, &b.sdf, &b.sdf_box, &b.normal_front,
-                              &b.normal_back, &b.calib, &b.augmentation, &b.index})
-    if (t->defined()) n += static_cast<int64_t>(t->nbytes());
-  return n;
-}
-
 void clear_gradients(const std::map<std::string, torch::nn::Module*>& modules) {
   for (auto& [name, m] : modules)
     for (auto& p : m->parameters()) p.mutable_grad() = at::Tensor();
@@ -477,7 +469,7 @@ std::vector<StageMemoryEstimate> RafareTrainer::estimate_memory() {
           }
       }
       e.step_temporary_bytes = 2 * largest;
-      e.loader_bytes_per_image = bytes_of(one);
+      e.loader_bytes_per_image = one.nbytes();
       // The step's batch and the loader's: LibTorch's default max_jobs is 2
       // batches per worker in flight.
       e.loader_batches = 1 + 2 * static_cast<int64_t>(workers_);

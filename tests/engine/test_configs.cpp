@@ -36,6 +36,20 @@ std::vector<std::string> stages(const Config& c) {
   return s;
 }
 
+// The base's LR steps, in epochs of `images` / batch, fall at the same
+// fractions of its run in `config` as in `reference` (within half a percent).
+void expect_base_lr_steps_at_the_fractions_of(const Config& config, int64_t images, const Config& reference,
+                                              int64_t reference_images) {
+  const StageConfig c = stage_config_from(config, "base"), r = stage_config_from(reference, "base");
+  const std::vector<int64_t>& steps = config.get_int_list("train.base.lr_steps");
+  const std::vector<int64_t>& ref = reference.get_int_list("train.base.lr_steps");
+  ASSERT_EQ(steps.size(), ref.size());
+  for (size_t i = 0; i < steps.size(); ++i)
+    EXPECT_NEAR(double(steps[i] * (images / c.batch_size)) / c.max_iters,
+                double(ref[i] * (reference_images / r.batch_size)) / r.max_iters, 0.005)
+        << "LR step " << i;
+}
+
 }  // namespace
 
 TEST(Configs, EveryShippedConfigLoadsAndBuildsItsModelOptions) {
@@ -129,12 +143,7 @@ TEST(Configs, Demo720IsDemo480AtAQuarterImageOnMoreImages) {
   EXPECT_EQ(db.batch_size, 2 * ob.batch_size);
   EXPECT_EQ(db.max_iters, ob.max_iters);
   ASSERT_EQ(demo_images % db.batch_size, 0);
-  const std::vector<int64_t>& old_steps = old_demo.get_int_list("train.base.lr_steps");
-  const std::vector<int64_t>& steps = demo.get_int_list("train.base.lr_steps");
-  ASSERT_EQ(steps.size(), old_steps.size());
-  for (size_t i = 0; i < steps.size(); ++i)
-    EXPECT_NEAR(double(steps[i] * (demo_images / db.batch_size)) / db.max_iters,
-                double(old_steps[i] * (old_images / ob.batch_size)) / ob.max_iters, 0.005);
+  expect_base_lr_steps_at_the_fractions_of(demo, demo_images, old_demo, old_images);
   const StageConfig& f = d.stages[1];
   ASSERT_EQ(f.name, "fine");
   EXPECT_EQ(f.max_iters, o.stages[1].max_iters);
@@ -183,12 +192,7 @@ TEST(Configs, DemoIsDemo720On864ImagesUnderBfloat16) {
   EXPECT_EQ(db.batch_size, ob.batch_size);
   EXPECT_EQ(db.max_iters, 6000);
   ASSERT_EQ(demo_images % db.batch_size, 0);
-  const std::vector<int64_t>& old_steps = old_demo.get_int_list("train.base.lr_steps");
-  const std::vector<int64_t>& steps = demo.get_int_list("train.base.lr_steps");
-  ASSERT_EQ(steps.size(), old_steps.size());
-  for (size_t i = 0; i < steps.size(); ++i)
-    EXPECT_NEAR(double(steps[i] * (demo_images / db.batch_size)) / db.max_iters,
-                double(old_steps[i] * (old_images / ob.batch_size)) / ob.max_iters, 0.005);
+  expect_base_lr_steps_at_the_fractions_of(demo, demo_images, old_demo, old_images);
   const StageConfig& f = d.stages[1];
   ASSERT_EQ(f.name, "fine");
   EXPECT_EQ(f.max_iters, o.stages[1].max_iters);
