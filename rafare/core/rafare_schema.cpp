@@ -51,6 +51,15 @@ void declare_data_keys(Schema& s) {
       .add_float("data.augment.scale_min", 0.9, "smallest random scale factor", Range::greater_than(0))
       .add_float("data.augment.scale_max", 1.1, "largest random scale factor", Range::greater_than(0))
       .add_bool("data.augment.translate", true, "random translation within the padding")
+      .add_float("data.augment.brightness", 0.0,
+                 "colour jitter: brightness factor ~ U(max(0, 1 - v), 1 + v) (torchvision's ColorJitter); 0 = off",
+                 Range::between(0, 1))
+      .add_float("data.augment.contrast", 0.0, "colour jitter: contrast factor ~ U(max(0, 1 - v), 1 + v); 0 = off",
+                 Range::between(0, 1))
+      .add_float("data.augment.saturation", 0.0,
+                 "colour jitter: saturation factor ~ U(max(0, 1 - v), 1 + v); 0 = off", Range::between(0, 1))
+      .add_float("data.augment.hue", 0.0, "colour jitter: hue turned by U(-v, v) of a full turn; 0 = off",
+                 Range::between(0, 0.5))
       .add_check("data.augment.scale_min <= data.augment.scale_max", [](const Config& c) {
         const double lo = c.get_float("data.augment.scale_min"), hi = c.get_float("data.augment.scale_max");
         if (lo > hi)

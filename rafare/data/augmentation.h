@@ -19,7 +19,13 @@
 // On a flip the subject's left and right swap: labels l_eye/r_eye (4/5),
 // l_brow/r_brow (6/7) and l_ear/r_ear (8/9) are exchanged and normal maps have
 // their x component negated.
+//
+// Photometric jitter (ColorJitter) changes the image's colours only, after the
+// warp: the parsing, the normal maps, the points and their SDF are the same
+// with and without it. Not in the released code (PIFu has the same four
+// options, off by default); off unless asked for.
 #include <array>
+#include <cstddef>
 #include <cstdint>
 #include <random>
 
@@ -40,6 +46,14 @@ struct AugmentOptions {
   TORCH_ARG(double, scale_max) = 1.1;
   // tx, ty ~ U(-2*pad, 2*pad) cube units when true, else 0.
   TORCH_ARG(bool, translate) = true;
+  // Colour jitter, torchvision's ColorJitter ranges: the brightness, contrast
+  // and saturation factors ~ U(max(0, 1 - v), 1 + v) for v in [0, 1], the hue
+  // shift ~ U(-hue, hue) of a full turn for hue in [0, 0.5]; 0 leaves that
+  // property alone.
+  TORCH_ARG(double, brightness) = 0.0;
+  TORCH_ARG(double, contrast) = 0.0;
+  TORCH_ARG(double, saturation) = 0.0;
+  TORCH_ARG(double, hue) = 0.0;
 };
 
 // Throws rafare::Error naming the option and its valid range.
@@ -72,5 +86,28 @@ struct Similarity {
 // option off leaves the other draws unchanged). Returns the identity when
 // options.enabled() is false, without drawing.
 Similarity draw_similarity(const AugmentOptions& options, std::mt19937_64& rng);
+
+// One draw of the colour jitter, applied as torchvision.transforms.functional
+// defines adjust_brightness, adjust_contrast, adjust_saturation and adjust_hue
+// (in that fixed order; ColorJitter permutes them at random), each clamping
+// to [0, 1]:
+//   brightness  x' = b x
+//   contrast    x' = c x + (1 - c) m, m the mean over the image of its grey
+//   saturation  x' = s x + (1 - s) g, g the pixel's grey
+//   hue         the HSV hue turned by h (a fraction of a full turn)
+// with grey = 0.2989 R + 0.587 G + 0.114 B.
+struct ColorJitter {
+  double brightness = 1.0, contrast = 1.0, saturation = 1.0, hue = 0.0;
+
+  bool is_identity() const { return brightness == 1.0 && contrast == 1.0 && saturation == 1.0 && hue == 0.0; }
+  // rgb: n pixels, interleaved R G B in [0, 1], changed in place (the
+  // contrast's mean is over these n pixels).
+  void apply(float* rgb, size_t n) const;
+};
+
+// Draws the brightness, contrast, saturation and hue in that order, always all
+// four (turning one option off leaves the others' draws unchanged). Returns
+// the identity when options.enabled() is false, without drawing.
+ColorJitter draw_color_jitter(const AugmentOptions& options, std::mt19937_64& rng);
 
 }  // namespace rafare

@@ -416,6 +416,9 @@ PairSample PairDataset::load(size_t index, int64_t epoch) const {
   std::mt19937_64 point_rng = make_rng({seed, item, ep, 0});
   std::mt19937_64 aug_rng = make_rng({seed, item, ep, 1});
   const Similarity sim = draw_similarity(o.augment(), aug_rng);
+  // A third stream: the colours' draws leave the geometry's as they were.
+  std::mt19937_64 colour_rng = make_rng({seed, item, ep, 2});
+  const ColorJitter jitter = draw_color_jitter(o.augment(), colour_rng);
 
   const uint32_t fields = o.fields();
   const bool want_points = (fields & kPairPoints) != 0;
@@ -467,6 +470,18 @@ PairSample PairDataset::load(size_t index, int64_t epoch) const {
   float* mk = s.mask.defined() ? s.mask.data_ptr<float>() : nullptr;
   int64_t* lb = s.parsing.defined() ? s.parsing.data_ptr<int64_t>() : nullptr;
   const int rows = in || im || mk || lb ? h : 0;
+  // The jittered colours in [0, 1], RGB interleaved (empty without jitter,
+  // where the bytes are read as they are).
+  std::vector<float> jittered;
+  if (!jitter.is_identity() && (in || im) && !raw.image.empty()) {
+    jittered.resize(3 * hw);
+    for (int r = 0; r < h; ++r) {
+      const cv::Vec3b* px = raw.image.ptr<cv::Vec3b>(r);
+      for (int c = 0; c < w; ++c)
+        for (int ch = 0; ch < 3; ++ch) jittered[3 * (static_cast<size_t>(r) * w + c) + ch] = px[c][2 - ch] / 255.0f;
+    }
+    jitter.apply(jittered.data(), hw);
+  }
   for (int r = 0; r < rows; ++r) {
     const cv::Vec3b* px = raw.image.empty() ? nullptr : raw.image.ptr<cv::Vec3b>(r);
     const uint8_t* pl = raw.parsing.empty() ? nullptr : raw.parsing.ptr<uint8_t>(r);
@@ -478,7 +493,8 @@ PairSample PairDataset::load(size_t index, int64_t epoch) const {
       if (mk) mk[k] = on;
       if (!px) continue;
       for (int ch = 0; ch < 3; ++ch) {
-        const float v = px[c][2 - ch] / 127.5f - 1.0f;  // BGR -> RGB
+        const float v = jittered.empty() ? px[c][2 - ch] / 127.5f - 1.0f  // BGR -> RGB
+                                         : 2.0f * jittered[3 * k + ch] - 1.0f;
         if (im) im[ch * hw + k] = v;
         if (in) in[ch * hw + k] = on * v;
       }

@@ -17,7 +17,11 @@ PairDatasetOptions pair_dataset_options_from_config(const Config& c, const std::
                    .flip_prob(c.get_float("data.augment.flip_prob"))
                    .scale_min(c.get_float("data.augment.scale_min"))
                    .scale_max(c.get_float("data.augment.scale_max"))
-                   .translate(c.get_bool("data.augment.translate")));
+                   .translate(c.get_bool("data.augment.translate"))
+                   .brightness(c.get_float("data.augment.brightness"))
+                   .contrast(c.get_float("data.augment.contrast"))
+                   .saturation(c.get_float("data.augment.saturation"))
+                   .hue(c.get_float("data.augment.hue")));
 }
 
 }  // namespace rafare

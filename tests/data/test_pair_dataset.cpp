@@ -10,21 +10,26 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <iostream>
 #include <map>
 #include <random>
 #include <set>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <torch/csrc/jit/serialization/pickle.h>
 #include <torch/types.h>
 
 #include "rafare/core/error.h"
 #include "rafare/core/npy.h"
+#include "rafare/core/random.h"
 #include "rafare/data/augmentation.h"
 #include "rafare/data/pair_dataset.h"
 #include "rafare/data/pair_loader.h"
 #include "rafare/geometry/mesh_io.h"
 #include "rafare/geometry/signed_distance.h"
+#include "tests/subprocess.h"
+#include "tests/temp_dir.h"
 
 namespace fs = std::filesystem;
 using namespace rafare;
@@ -203,6 +208,135 @@ torch::Tensor uv_of(const torch::Tensor& points, const torch::Tensor& calib) {
 }
 
 }  // namespace
+
+// The draws: each factor in torchvision's range from its own uniform, the
+// identity where an option is 0 or augmentation is off.
+TEST(ColorJitter, DrawsEachFactorInItsRangeFromItsOwnUniform) {
+  const AugmentOptions all = AugmentOptions().enabled(true).brightness(0.3).contrast(1.0).saturation(0.5).hue(0.2);
+  double lo[4] = {9, 9, 9, 9}, hi[4] = {-9, -9, -9, -9};
+  for (uint64_t i = 0; i < 2000; ++i) {
+    std::mt19937_64 a = make_rng({i}), b = make_rng({i});
+    const ColorJitter j = draw_color_jitter(all, a);
+    const double v[4] = {j.brightness, j.contrast, j.saturation, j.hue};
+    for (int k = 0; k < 4; ++k) lo[k] = std::min(lo[k], v[k]), hi[k] = std::max(hi[k], v[k]);
+    // Turning brightness off leaves the other three draws as they were.
+    const ColorJitter k = draw_color_jitter(AugmentOptions(all).brightness(0.0), b);
+    ASSERT_EQ(k.brightness, 1.0);
+    ASSERT_EQ(k.contrast, j.contrast);
+    ASSERT_EQ(k.saturation, j.saturation);
+    ASSERT_EQ(k.hue, j.hue);
+  }
+  const double want_lo[4] = {0.7, 0.0, 0.5, -0.2}, want_hi[4] = {1.3, 2.0, 1.5, 0.2};
+  for (int k = 0; k < 4; ++k) {
+    EXPECT_GE(lo[k], want_lo[k]);
+    EXPECT_LT(lo[k], want_lo[k] + 0.01);
+    EXPECT_LE(hi[k], want_hi[k]);
+    EXPECT_GT(hi[k], want_hi[k] - 0.01);
+  }
+  std::mt19937_64 zeros = make_rng({1}), disabled = make_rng({1});
+  EXPECT_TRUE(draw_color_jitter(AugmentOptions().enabled(true), zeros).is_identity());
+  EXPECT_TRUE(draw_color_jitter(AugmentOptions(all).enabled(false), disabled).is_identity());
+  EXPECT_TRUE(disabled == make_rng({1}));  // nothing drawn when off
+  EXPECT_FALSE(zeros == make_rng({1}));    // the four draws all the same
+}
+
+// Each adjustment on its own, against its definition.
+TEST(ColorJitter, AppliesEachAdjustmentAsDefined) {
+  const std::vector<float> px = {0.2f, 0.4f, 0.6f, 0.9f, 0.1f, 0.3f, 0.5f, 0.5f, 0.5f, 0.0f, 0.0f, 0.0f};
+  const size_t n = px.size() / 3;
+  auto applied = [&](ColorJitter j) {
+    std::vector<float> out = px;
+    j.apply(out.data(), n);
+    return out;
+  };
+  auto grey = [](const float* p) { return 0.2989f * p[0] + 0.587f * p[1] + 0.114f * p[2]; };
+  ColorJitter j;
+  EXPECT_EQ(applied(j), px);  // the identity
+  j.brightness = 1.5;
+  std::vector<float> out = applied(j);
+  for (size_t k = 0; k < px.size(); ++k) EXPECT_FLOAT_EQ(out[k], std::min(1.0f, 1.5f * px[k]));
+  j = ColorJitter();
+  j.contrast = 0.0;  // every pixel the mean grey
+  out = applied(j);
+  float mean = 0;
+  for (size_t i = 0; i < n; ++i) mean += grey(&px[3 * i]) / n;
+  for (float v : out) EXPECT_NEAR(v, mean, 1e-6);
+  j = ColorJitter();
+  j.saturation = 0.0;  // every pixel its own grey
+  out = applied(j);
+  for (size_t i = 0; i < n; ++i)
+    for (int ch = 0; ch < 3; ++ch) EXPECT_NEAR(out[3 * i + ch], grey(&px[3 * i]), 1e-6);
+  // Hue: a turn keeps the HSV value (max) and saturation ((max - min) / max),
+  // greys stay grey, +h then -h returns the colour, and a third of a turn
+  // moves red to green to blue.
+  j = ColorJitter();
+  j.hue = 0.23;
+  out = applied(j);
+  for (size_t i = 0; i < n; ++i) {
+    const float* a = &px[3 * i];
+    const float* b = &out[3 * i];
+    const float amax = std::max({a[0], a[1], a[2]}), bmax = std::max({b[0], b[1], b[2]});
+    const float amin = std::min({a[0], a[1], a[2]}), bmin = std::min({b[0], b[1], b[2]});
+    EXPECT_NEAR(bmax, amax, 1e-6);
+    EXPECT_NEAR(bmax - bmin, amax - amin, 1e-5);
+  }
+  for (int k = 6; k < 12; ++k) EXPECT_FLOAT_EQ(out[k], px[k]);
+  ColorJitter back;
+  back.hue = -0.23;
+  back.apply(out.data(), n);
+  for (size_t k = 0; k < px.size(); ++k) EXPECT_NEAR(out[k], px[k], 1e-5);
+  std::vector<float> red = {0.8f, 0.1f, 0.1f};
+  ColorJitter third;
+  third.hue = 1.0 / 3.0;
+  third.apply(red.data(), 1);
+  EXPECT_NEAR(red[0], 0.1f, 1e-5);
+  EXPECT_NEAR(red[1], 0.8f, 1e-5);
+  EXPECT_NEAR(red[2], 0.1f, 1e-5);
+  // Out-of-range options are refused by name.
+  EXPECT_NE(error_of([] { validate(AugmentOptions().brightness(1.5)); }).find("augment.brightness is 1.5, expected a value in [0, 1]"),
+            std::string::npos);
+  EXPECT_NE(error_of([] { validate(AugmentOptions().saturation(-0.1)); }).find("augment.saturation"), std::string::npos);
+  EXPECT_NE(error_of([] { validate(AugmentOptions().hue(0.6)); }).find("augment.hue is 0.6, expected a value in [0, 0.5]"),
+            std::string::npos);
+}
+
+// Parity with torchvision.transforms.functional (adjust_brightness, _contrast,
+// _saturation, _hue in that order) on a random image, for several draws.
+TEST(ColorJitterParity, MatchesTorchvision) {
+  int status = 0;
+  rafare::testing::run_command(std::string(rafare::testing::kPython) + " -c 'import torchvision' 2>/dev/null", &status);
+  if (status != 0) GTEST_SKIP() << "/usr/bin/python3 cannot import torchvision";
+  at::manual_seed(3);
+  const int64_t h = 24, w = 20;
+  const at::Tensor image = at::rand({3, h, w});
+  c10::List<at::Tensor> outs;
+  c10::List<double> factors;
+  const AugmentOptions o = AugmentOptions().enabled(true).brightness(0.5).contrast(0.5).saturation(0.8).hue(0.5);
+  for (uint64_t i = 0; i < 6; ++i) {
+    std::mt19937_64 rng = make_rng({i});
+    const ColorJitter j = draw_color_jitter(o, rng);
+    for (double f : {j.brightness, j.contrast, j.saturation, j.hue}) factors.push_back(f);
+    at::Tensor hwc = image.permute({1, 2, 0}).contiguous();
+    j.apply(hwc.data_ptr<float>(), static_cast<size_t>(h * w));
+    outs.push_back(hwc.permute({2, 0, 1}).contiguous());
+  }
+  c10::impl::GenericDict cas(c10::StringType::get(), c10::AnyType::get());
+  cas.insert(c10::IValue("image"), c10::IValue(image));
+  cas.insert(c10::IValue("factors"), c10::IValue(factors));
+  cas.insert(c10::IValue("outputs"), c10::IValue(outs));
+  rafare::testing::TempDir dir("rafare_jitter");
+  const std::string file = dir.path("case.pt");
+  const std::vector<char> bytes = torch::jit::pickle_save(c10::IValue(cas));
+  std::ofstream(file, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  const std::string text = rafare::testing::run_command(
+      std::string(rafare::testing::kPython) + " " RAFARE_SOURCE_DIR "/tools/reference/color_jitter_reference.py " + file,
+      &status);
+  std::cout << text;
+  ASSERT_EQ(status, 0) << text;
+  const auto pos = text.find("max_abs_diff=");
+  ASSERT_NE(pos, std::string::npos) << text;
+  EXPECT_LT(std::stod(text.substr(pos + 13)), 1e-5) << text;
+}
 
 TEST_F(PairDatasetTest, ShapesAndDtypes) {
   write_dataset(root_, make_ids(3));
@@ -429,6 +563,50 @@ TEST_F(PairDatasetTest, FlipNegatesXSwapsLabelsAndNormals) {
     EXPECT_TRUE(torch::equal(f.normal_front.slice(0, 1, 3), p.normal_front.slice(0, 1, 3).flip({2})));
     EXPECT_TRUE(torch::equal(f.input, p.input.flip({2})));  // groups are left/right symmetric
   }
+}
+
+// Colour jitter changes the image and the input's colours and nothing else:
+// the points, SDF, labels, mask, normal maps and the similarity are those of
+// the same augmentation without it, and the colours are the draw of the
+// item's third stream (seed, item, epoch, 2) applied to the warped image.
+TEST_F(PairDatasetTest, ColorJitterChangesTheColoursOnly) {
+  write_dataset(root_, make_ids(3));
+  const AugmentOptions geometric = AugmentOptions().enabled(true);
+  const AugmentOptions coloured =
+      AugmentOptions().enabled(true).brightness(0.4).contrast(0.4).saturation(0.4).hue(0.1);
+  PairDataset plain(opts().augment(geometric)), jittered(opts().augment(coloured));
+  PairDataset off(opts().augment(AugmentOptions(coloured).enabled(false))), none(opts());
+  int differ = 0;
+  for (int64_t epoch : {0, 1})
+    for (size_t item = 0; item < 3; ++item) {
+      const PairSample p = plain.load(item, epoch), j = jittered.load(item, epoch);
+      for (const auto& [a, b] : std::vector<std::pair<at::Tensor, at::Tensor>>{
+               {p.points, j.points}, {p.sdf, j.sdf}, {p.sdf_box, j.sdf_box}, {p.normal_front, j.normal_front},
+               {p.normal_back, j.normal_back}, {p.mask, j.mask}, {p.augmentation, j.augmentation}})
+        ASSERT_TRUE(torch::equal(a, b));
+      ASSERT_TRUE(torch::equal(p.parsing, j.parsing));
+      ASSERT_TRUE(torch::equal(p.input[3], j.input[3]));
+      // The input's colours are the masked jittered image.
+      ASSERT_TRUE(torch::equal(j.input.slice(0, 0, 3), j.image * j.mask));
+      // The expected colours: the warped bytes (recovered from the plain
+      // image's v = byte / 127.5 - 1) through the item's own draw.
+      std::mt19937_64 rng = make_rng({7, item, static_cast<uint64_t>(epoch), 2});
+      const ColorJitter draw = draw_color_jitter(coloured, rng);
+      ASSERT_FALSE(draw.is_identity());
+      const at::Tensor bytes = ((p.image + 1) * 127.5f).round().permute({1, 2, 0}).contiguous();
+      std::vector<float> rgb(bytes.numel());
+      for (int64_t k = 0; k < bytes.numel(); ++k) rgb[k] = bytes.data_ptr<float>()[k] / 255.0f;
+      draw.apply(rgb.data(), rgb.size() / 3);
+      const at::Tensor expected =
+          torch::from_blob(rgb.data(), {kRes, kRes, 3}, torch::kFloat32).permute({2, 0, 1}) * 2 - 1;
+      ASSERT_TRUE(torch::equal(j.image, expected)) << "item " << item << " epoch " << epoch;
+      EXPECT_GE(j.image.min().item<float>(), -1.f);
+      EXPECT_LE(j.image.max().item<float>(), 1.f);
+      differ += !torch::equal(p.image, j.image);
+      // Augmentation off (validation, test): no jitter either.
+      EXPECT_TRUE(torch::equal(off.load(item, epoch).image, none.load(item, epoch).image));
+    }
+  EXPECT_EQ(differ, 6);
 }
 
 // uniform_fraction: the last points are uniform in the cube with the exact
