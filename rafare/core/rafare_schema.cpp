@@ -119,8 +119,13 @@ void declare_stage_keys(Schema& s, const std::string& stage, const std::string& 
                  "surface only have to be predicted at least this far on the right side; 0: the plain MSE "
                  "(released). The base stage of an SDF model",
                  Range::at_least(0))
-      .add_string(p + "optimizer", d.optimizer, "optimizer (RMSprop as released, Adam as pix2pixHD)",
-                  {"rmsprop", "adam"})
+      .add_string(p + "optimizer", d.optimizer,
+                  "optimizer (RMSprop as released, Adam as pix2pixHD, AdamW: Adam with decoupled weight decay)",
+                  {"rmsprop", "adam", "adamw"})
+      .add_float(p + "weight_decay", 0.0,
+                 "weight decay: for rmsprop and adam an L2 term added to the gradient (torch.optim's weight_decay), "
+                 "for adamw the weights shrunk by lr x weight_decay each step (decoupled); 0 = none",
+                 Range::at_least(0))
       .add_float(p + "lr", d.lr, "base learning rate", Range::greater_than(0))
       .add_string(p + "schedule", d.schedule,
                   "LR schedule: constant; warmup_step (linear warm-up from warmup_lr over warmup_epochs, then x gamma "

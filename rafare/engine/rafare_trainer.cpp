@@ -454,9 +454,9 @@ std::vector<StageMemoryEstimate> RafareTrainer::estimate_memory() {
       e.accumulate = sc.accumulate;
       e.per_image_bytes = std::max<int64_t>(0, p2 - p1);
       e.fixed_bytes = std::max<int64_t>(0, p1 - e.per_image_bytes);
-      // RMSprop keeps one tensor per weight (square_avg), Adam two; a resumed
-      // optimizer already holds its state.
-      const int64_t per_weight = sc.optimizer == "adam" ? 2 : 1;
+      // RMSprop keeps one tensor per weight (square_avg), Adam and AdamW two; a
+      // resumed optimizer already holds its state.
+      const int64_t per_weight = sc.optimizer == "adam" || sc.optimizer == "adamw" ? 2 : 1;
       int64_t largest = 0;
       for (auto& o : st.optimizers) {
         const bool fresh = o.optimizer->state().empty();

@@ -1,6 +1,7 @@
 #include "rafare/engine/train_config.h"
 
 #include <torch/optim/adam.h>
+#include <torch/optim/adamw.h>
 #include <torch/optim/rmsprop.h>
 
 #include <filesystem>
@@ -37,6 +38,7 @@ StageConfig stage_config_from(const Config& c, const std::string& stage) {
   s.loss = c.get_string(p + "loss");
   s.optimizer = c.get_string(p + "optimizer");
   s.betas = c.get_float_list(p + "betas");
+  s.weight_decay = c.get_float(p + "weight_decay");
   if (c.has(p + "precision")) s.precision = c.get_string(p + "precision");
   LrScheduleOptions& o = s.schedule;
   o.kind = parse_lr_schedule_kind(c.get_string(p + "schedule"));
@@ -113,14 +115,23 @@ nn::Precision resolve_precision(const StageConfig& s, const std::string& device,
 }
 
 std::unique_ptr<torch::optim::Optimizer> make_optimizer(const StageConfig& s, std::vector<at::Tensor> params) {
+  if (!(s.weight_decay >= 0))
+    throw Error("train." + s.name + ".weight_decay = " + std::to_string(s.weight_decay) + "; expected >= 0");
   if (s.optimizer == "rmsprop")
-    return std::make_unique<torch::optim::RMSprop>(std::move(params), torch::optim::RMSpropOptions(s.schedule.lr));
-  if (s.optimizer == "adam") {
+    return std::make_unique<torch::optim::RMSprop>(
+        std::move(params), torch::optim::RMSpropOptions(s.schedule.lr).weight_decay(s.weight_decay));
+  if (s.optimizer == "adam" || s.optimizer == "adamw") {
     if (s.betas.size() != 2) throw Error("train." + s.name + ".betas: expected 2 values");
-    return std::make_unique<torch::optim::Adam>(
-        std::move(params), torch::optim::AdamOptions(s.schedule.lr).betas({s.betas[0], s.betas[1]}));
+    if (s.optimizer == "adam")
+      return std::make_unique<torch::optim::Adam>(
+          std::move(params),
+          torch::optim::AdamOptions(s.schedule.lr).betas({s.betas[0], s.betas[1]}).weight_decay(s.weight_decay));
+    // LibTorch's AdamW defaults to 0.01; the config's value is always set.
+    return std::make_unique<torch::optim::AdamW>(
+        std::move(params),
+        torch::optim::AdamWOptions(s.schedule.lr).betas({s.betas[0], s.betas[1]}).weight_decay(s.weight_decay));
   }
-  throw Error("train." + s.name + ".optimizer = '" + s.optimizer + "'; expected one of: rmsprop, adam");
+  throw Error("train." + s.name + ".optimizer = '" + s.optimizer + "'; expected one of: rmsprop, adam, adamw");
 }
 
 }  // namespace rafare

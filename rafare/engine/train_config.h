@@ -33,8 +33,10 @@ struct StageConfig {
   double truncation = 0;        // > 0: the SDF loss truncated at +-this (models::sdf_point_loss)
   std::string loss = "mse";     // the SDF loss: mse (released) | l1
   bool face_columns = false;    // points only in the columns the reconstruction keeps
-  std::string optimizer = "rmsprop";  // "rmsprop" | "adam"
+  std::string optimizer = "rmsprop";  // "rmsprop" | "adam" | "adamw"
   std::vector<double> betas{0.9, 0.999};
+  // rmsprop, adam: L2 added to the gradient; adamw: decoupled (w -= lr * wd * w)
+  double weight_decay = 0.0;
   std::string precision = "fp32";  // "fp32" | "bf16" | "auto" (base and fine; resolve_precision)
   LrScheduleOptions schedule;
 

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <torch/optim/adam.h>
+#include <torch/optim/adamw.h>
 #include <torch/optim/rmsprop.h>
 #include <torch/optim/sgd.h>
 
@@ -196,6 +197,46 @@ TEST(TrainConfig, DefaultsAreThePapers) {
   auto rms = make_optimizer(base, params);
   EXPECT_NE(dynamic_cast<torch::optim::RMSprop*>(rms.get()), nullptr);
   EXPECT_EQ(get_learning_rate(*rms), 1e-3);
+  EXPECT_EQ(ao.weight_decay(), 0.0);  // none unless asked
+}
+
+// weight_decay: decoupled for adamw (a zero gradient still shrinks every
+// weight by exactly lr x wd), an L2 gradient for adam (its first step then
+// moves each weight by lr toward 0) and for rmsprop.
+TEST(TrainConfig, WeightDecayIsDecoupledForAdamWAndL2ForTheOthers) {
+  rafare::testing::TempDir tmp;
+  const std::string f = tmp.write("c.yaml", "train:\n  base:\n    optimizer: adamw\n    weight_decay: 0.05\n"
+                                            "    lr: 0.01\n    betas: [0.8, 0.99]\n");
+  const Config c = load_config(f, rafare_schema());
+  const StageConfig base = train_config_from(c).stages[0];
+  EXPECT_EQ(base.optimizer, "adamw");
+  EXPECT_DOUBLE_EQ(base.weight_decay, 0.05);
+  auto step_with_zero_gradient = [](const StageConfig& s) {
+    at::Tensor w = torch::full({3}, 2.0, torch::requires_grad());
+    auto opt = make_optimizer(s, {w});
+    w.mutable_grad() = torch::zeros({3});
+    opt->step();
+    return w.detach();
+  };
+  auto adamw = make_optimizer(base, {torch::zeros({1}, torch::requires_grad())});
+  ASSERT_NE(dynamic_cast<torch::optim::AdamW*>(adamw.get()), nullptr);
+  const auto& wo = static_cast<torch::optim::AdamWOptions&>(adamw->param_groups()[0].options());
+  EXPECT_EQ(wo.weight_decay(), 0.05);
+  EXPECT_EQ(std::get<0>(wo.betas()), 0.8);
+  EXPECT_EQ(std::get<1>(wo.betas()), 0.99);
+  EXPECT_TRUE(torch::allclose(step_with_zero_gradient(base), torch::full({3}, 2.0 * (1 - 0.01 * 0.05)), 0, 1e-7));
+  StageConfig plain = base;
+  plain.weight_decay = 0;  // AdamW without decay: a zero gradient leaves the weights
+  EXPECT_TRUE(torch::equal(step_with_zero_gradient(plain), torch::full({3}, 2.0)));
+  StageConfig adam = base;
+  adam.optimizer = "adam";
+  EXPECT_TRUE(torch::allclose(step_with_zero_gradient(adam), torch::full({3}, 2.0 - 0.01), 0, 1e-6));
+  StageConfig rms = base;
+  rms.optimizer = "rmsprop";
+  auto r = make_optimizer(rms, {torch::zeros({1}, torch::requires_grad())});
+  EXPECT_EQ(static_cast<torch::optim::RMSpropOptions&>(r->param_groups()[0].options()).weight_decay(), 0.05);
+  expect_mentions(error_of([&] { load_config(f, {"train.base.weight_decay=-1"}, rafare_schema()); }),
+                  {"train.base.weight_decay"});
 }
 
 TEST(TrainConfig, OverridesAndErrors) {
@@ -210,7 +251,7 @@ TEST(TrainConfig, OverridesAndErrors) {
   EXPECT_EQ(t.stages[0].schedule.lr_steps, (std::vector<int64_t>{2, 4}));
 
   expect_mentions(error_of([&] { load_config(f, {"train.base.optimizer=sgd"}, rafare_schema()); }),
-                  {"train.base.optimizer", "sgd", "rmsprop", "adam"});
+                  {"train.base.optimizer", "sgd", "rmsprop", "adam", "adamw"});
   expect_mentions(error_of([&] { load_config(f, {"train.base.lr_steps=[4,2]"}, rafare_schema()); }),
                   {"train.base.lr_steps", "increasing"});
   expect_mentions(error_of([&] { load_config(f, {"train.normals.betas=[0.5]"}, rafare_schema()); }),
