@@ -35,3 +35,11 @@ data:
     scale_max: 1.1
     # random translation within the padding
     translate: true
+    # colour jitter of the image (torchvision's ColorJitter ranges): the
+    # brightness, contrast and saturation factors ~ U(max(0, 1 - v), 1 + v),
+    # v in [0, 1], the hue turned by U(-v, v) of a full turn, v in [0, 0.5];
+    # 0 = off
+    brightness: 0.0
+    contrast: 0.0
+    saturation: 0.0
+    hue: 0.0
