@@ -17,7 +17,6 @@
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
-#include <torch/csrc/jit/serialization/pickle.h>
 #include <torch/types.h>
 
 #include "rafare/core/error.h"
@@ -28,6 +27,7 @@
 #include "rafare/data/pair_loader.h"
 #include "rafare/geometry/mesh_io.h"
 #include "rafare/geometry/signed_distance.h"
+#include "tests/python_reference.h"
 #include "tests/subprocess.h"
 #include "tests/temp_dir.h"
 
@@ -324,18 +324,11 @@ TEST(ColorJitterParity, MatchesTorchvision) {
   cas.insert(c10::IValue("image"), c10::IValue(image));
   cas.insert(c10::IValue("factors"), c10::IValue(factors));
   cas.insert(c10::IValue("outputs"), c10::IValue(outs));
-  rafare::testing::TempDir dir("rafare_jitter");
-  const std::string file = dir.path("case.pt");
-  const std::vector<char> bytes = torch::jit::pickle_save(c10::IValue(cas));
-  std::ofstream(file, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-  const std::string text = rafare::testing::run_command(
-      std::string(rafare::testing::kPython) + " " RAFARE_SOURCE_DIR "/tools/reference/color_jitter_reference.py " + file,
-      &status);
-  std::cout << text;
-  ASSERT_EQ(status, 0) << text;
-  const auto pos = text.find("max_abs_diff=");
-  ASSERT_NE(pos, std::string::npos) << text;
-  EXPECT_LT(std::stod(text.substr(pos + 13)), 1e-5) << text;
+  const auto ref = rafare::testing::run_python_reference("color_jitter_reference.py", c10::IValue(cas), "max_abs_diff");
+  std::cout << ref.output;
+  ASSERT_EQ(ref.status, 0) << ref.output;
+  ASSERT_TRUE(ref.value) << ref.output;
+  EXPECT_LT(*ref.value, 1e-5) << ref.output;
 }
 
 TEST_F(PairDatasetTest, ShapesAndDtypes) {

@@ -31,6 +31,7 @@
 #include "rafare/nn/vgg19.h"
 #include "tests/expect_error.h"
 #include "tests/temp_dir.h"
+#include "tests/python_reference.h"
 #include "tests/subprocess.h"
 
 namespace {
@@ -90,11 +91,6 @@ c10::Dict<std::string, at::Tensor> dict_of(const Entries& e) {
   c10::Dict<std::string, at::Tensor> d;
   for (const auto& [k, t] : e) d.insert(k, t.detach().clone());
   return d;
-}
-
-void save_pickle(const std::string& path, const c10::IValue& v) {
-  const std::vector<char> bytes = torch::jit::pickle_save(v);
-  std::ofstream(path, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
 }
 
 std::map<std::string, at::Tensor> load_tensors(const std::string& path) {
@@ -187,7 +183,7 @@ TEST(ModelBundle, ExportWritesTorchLoadableStateDicts) {
   if (!python_has_torch()) GTEST_SKIP() << kPython << " cannot import torch (Debian's python3-torch)";
   Dict d(c10::StringType::get(), c10::AnyType::get());
   for (const auto& [file, want] : expected) d.insert(file, dict_of(want));
-  save_pickle(dir.path("expected.pt"), d);
+  rafare::testing::write_pickle(dir.path("expected.pt"), d);
   int status = 0;
   const std::string py = run_command(std::string(kPython) + " " + tool("check_export.py") + " " + out + " " +
                                  dir.path("expected.pt"), &status);
@@ -341,7 +337,7 @@ TEST(ModelBundle, ImportPix2PixHDRoundTrip) {
   c10::Dict<std::string, at::Tensor> want;
   for (const auto& [k, t] : key_group) want.insert(k, python.at(k));
   d.insert("normal_back.pth", want);
-  save_pickle(dir.path("expected.pt"), d);
+  rafare::testing::write_pickle(dir.path("expected.pt"), d);
   int status = 0;
   const std::string py = run_command(std::string(kPython) + " " + tool("check_export.py") + " " + dir.path("bundle") + " " +
                                  dir.path("expected.pt"), &status);
@@ -382,7 +378,7 @@ TEST(ModelBundle, ImportVgg19LossMatchesTorchvision) {
   EXPECT_LT((pred.grad() - grad).abs().max().item<double>(), 1e-4 * grad.abs().max().item<double>());
   // Not a vgg19 file: named, nothing written.
   rn::LocalEnhancer normal = tiny_normal();
-  save_pickle(dir.path("g.pth"), dict_of(entries(*normal)));
+  rafare::testing::write_pickle(dir.path("g.pth"), dict_of(entries(*normal)));
   expect_mentions(error_of([&] { rafare::import_state_dict(dir.path("g.pth"), "vgg19", "", dir.path("o.pth")); }),
                   {"g.pth", "not a torchvision vgg19 state dict", "features.0.weight"});
   EXPECT_FALSE(fs::exists(dir.path("o.pth")));
@@ -391,7 +387,7 @@ TEST(ModelBundle, ImportVgg19LossMatchesTorchvision) {
 TEST(ModelBundle, ImportRejectsUnknownMapsAndModules) {
   TempDir dir("rafare_import");
   rn::LocalEnhancer normal = tiny_normal();
-  save_pickle(dir.path("g.pth"), dict_of(entries(*normal)));
+  rafare::testing::write_pickle(dir.path("g.pth"), dict_of(entries(*normal)));
   expect_mentions(error_of([&] { rafare::import_state_dict(dir.path("g.pth"), "pifu", "", dir.path("o.pt")); }),
                   {"'pifu'", "rafare", "pix2pixhd"});
   expect_mentions(
@@ -404,7 +400,7 @@ TEST(ModelBundle, ImportRejectsUnknownMapsAndModules) {
   o.config_path = dir.write("tiny.yaml", kTinyYaml);
   expect_mentions(error_of([&] { rafare::import_state_dict(dir.path("g.pth"), "rafare", "base", dir.path("o.pt"), o); }),
                   {"g.pth", "no tensor", "model.1.weight", "backbone."});
-  save_pickle(dir.path("list.pth"), c10::IValue(c10::List<int64_t>({1, 2})));
+  rafare::testing::write_pickle(dir.path("list.pth"), c10::IValue(c10::List<int64_t>({1, 2})));
   expect_mentions(error_of([&] { rafare::import_state_dict(dir.path("list.pth"), "pix2pixhd", "", dir.path("o.pt")); }),
                   {"list.pth", "not a state dict"});
   EXPECT_FALSE(fs::exists(dir.path("o.pt")));
@@ -423,7 +419,7 @@ TEST(ModelBundle, ImportShapeMismatchNamesKeyAndShapes) {
   Dict wrapped(c10::StringType::get(), c10::AnyType::get());
   wrapped.insert("model_state_dict", wrapped_sd);
   wrapped.insert("epoch", int64_t{3});
-  save_pickle(dir.path("bad_base.pth"), wrapped);
+  rafare::testing::write_pickle(dir.path("bad_base.pth"), wrapped);
   expect_mentions(
       error_of([&] { rafare::import_state_dict(dir.path("bad_base.pth"), "rafare", "base", dir.path("o.pt"), o); }),
       {"bad_base.pth", "head.filters.0.weight", "[16, 18, 1]", "[16, 17, 1]"});
@@ -432,7 +428,7 @@ TEST(ModelBundle, ImportShapeMismatchNamesKeyAndShapes) {
   Entries e = entries(*normal);
   for (auto& [k, t] : e)
     if (k == "model1_1.1.weight") t = at::randn({5, 3, 7, 7});
-  save_pickle(dir.path("bad_g.pth"), dict_of(e));
+  rafare::testing::write_pickle(dir.path("bad_g.pth"), dict_of(e));
   expect_mentions(
       error_of([&] { rafare::import_state_dict(dir.path("bad_g.pth"), "pix2pixhd", "", dir.path("o.pt"), o); }),
       {"bad_g.pth", "model1_1.1.weight", "[5, 3, 7, 7]", "[4, 3, 7, 7]"});

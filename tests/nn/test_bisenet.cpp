@@ -6,15 +6,13 @@
 #include <gtest/gtest.h>
 
 #include <ATen/ATen.h>
-#include <torch/csrc/jit/serialization/pickle.h>
 #include <torch/optim/adam.h>
 
-#include <fstream>
 #include <iostream>
 
 #include "rafare/core/error.h"
+#include "tests/python_reference.h"
 #include "tests/subprocess.h"
-#include "tests/temp_dir.h"
 
 namespace rafare::nn {
 namespace {
@@ -94,18 +92,11 @@ TEST(BiSeNetParity, MatchesTheIndependentPyTorchReference) {
   cas.insert(c10::IValue("input"), c10::IValue(x));
   cas.insert(c10::IValue("outputs"), c10::IValue(outs));
   cas.insert(c10::IValue("classes"), c10::IValue(int64_t{5}));
-  rafare::testing::TempDir dir("rafare_bisenet");
-  const std::string file = dir.path("case.pt");
-  const std::vector<char> bytes = torch::jit::pickle_save(c10::IValue(cas));
-  std::ofstream(file, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-  int status = 0;
-  const std::string text = rafare::testing::run_command(
-      std::string(rafare::testing::kPython) + " " RAFARE_SOURCE_DIR "/tools/reference/bisenet_reference.py " + file, &status);
-  std::cout << text;
-  ASSERT_EQ(status, 0) << text;
-  const auto pos = text.find("max_rel_diff=");
-  ASSERT_NE(pos, std::string::npos) << text;
-  EXPECT_LT(std::stod(text.substr(pos + 13)), 1e-5);
+  const auto ref = rafare::testing::run_python_reference("bisenet_reference.py", c10::IValue(cas), "max_rel_diff");
+  std::cout << ref.output;
+  ASSERT_EQ(ref.status, 0) << ref.output;
+  ASSERT_TRUE(ref.value) << ref.output;
+  EXPECT_LT(*ref.value, 1e-5);
 }
 
 // Two images of disc and square labels are learnt to 97% pixel accuracy.

@@ -6,11 +6,9 @@
 #include <ATen/Context.h>
 #include <ATen/core/jit_type.h>
 #include <ATen/ops/randn.h>
-#include <torch/csrc/jit/serialization/pickle.h>
 
 #include <cstdio>
 #include <cstdlib>
-#include <fstream>
 #include <functional>
 #include <iostream>
 #include <set>
@@ -18,15 +16,13 @@
 
 #include "rafare/nn/pix2pixhd.h"
 #include "tests/expect_error.h"
-#include "tests/temp_dir.h"
+#include "tests/python_reference.h"
 #include "tests/subprocess.h"
 
 namespace rafare::nn {
 namespace {
 
-using rafare::testing::kPython;
 using rafare::testing::python_has_torch;
-using rafare::testing::run_command;
 
 using rafare::testing::error_of;
 using rafare::testing::expect_mentions;
@@ -234,22 +230,14 @@ double parity(torch::nn::Module& net, const std::string& kind, const c10::Dict<s
   cas.insert(c10::IValue("state"), c10::IValue(state));
   cas.insert(c10::IValue("input"), c10::IValue(input));
   cas.insert(c10::IValue("outputs"), c10::IValue(outs));
-  rafare::testing::TempDir dir("rafare_p2p");
-  const std::string file = dir.path("case.pt");
-  const std::vector<char> bytes = torch::jit::pickle_save(c10::IValue(cas));
-  std::ofstream(file, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-  int status = 0;
-  const std::string out = run_command("/usr/bin/python3 " RAFARE_SOURCE_DIR "/tools/reference/pix2pixhd_reference.py " +
-                                          file + " 2>&1",
-                                      &status);
-  std::cout << kind << ": " << out;
-  EXPECT_EQ(status, 0) << out;
-  const auto pos = out.find("max_rel_diff=");
-  if (pos == std::string::npos) {
-    ADD_FAILURE() << "no max_rel_diff in: " << out;
+  const auto ref = rafare::testing::run_python_reference("pix2pixhd_reference.py", c10::IValue(cas), "max_rel_diff");
+  std::cout << kind << ": " << ref.output;
+  EXPECT_EQ(ref.status, 0) << ref.output;
+  if (!ref.value) {
+    ADD_FAILURE() << "no max_rel_diff in: " << ref.output;
     return 1.0;
   }
-  return std::stod(out.substr(pos + 13));
+  return *ref.value;
 }
 
 TEST(Pix2PixHDParity, GlobalGenerator) {
