@@ -154,7 +154,8 @@ void SignedDistance::bounded_nodes(int resolution, const int64_t* index, size_t 
                   std::to_string(c) + " outside the " + std::to_string(R) + "^3 grid");
   // Visit the nodes sorted by index (a permutation when not already sorted),
   // so that each slab of kBrick i-layers is one contiguous run.
-  constexpr int kShift = 2, kBrick = 1 << kShift;
+  // 8^3 bricks: 8-12% faster than 4^3 on a face's band (bench_sdf), 16^3 slower.
+  constexpr int kShift = 3, kBrick = 1 << kShift;
   std::vector<int64_t> sorted;
   if (!std::is_sorted(index, index + n)) {
     sorted.resize(n);

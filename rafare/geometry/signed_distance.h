@@ -76,7 +76,7 @@ class SignedDistance {
   // Grid nodes, for many at once: out[i] = float(bounded(node, max_distance))
   // (+infinity beyond the bound) for node index[i] (flat (i*R + j)*R + k) of
   // the R^3 grid, bit for bit, independent of the thread count. OpenMP
-  // parallel; nodes are grouped into 4^3 bricks that share their candidate
+  // parallel; nodes are grouped into 8^3 bricks that share their candidate
   // triangles (AabbTree::closest_cluster), fastest when index is ascending.
   void bounded_nodes(int resolution, const int64_t* index, size_t n, double max_distance, float* out) const;
   // points: row-major n x 3 (x y z); out: n values. OpenMP parallel; points
