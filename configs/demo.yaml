@@ -23,11 +23,12 @@ data:
 train:
   base:
     precision: auto
-    # epochs of 54 iterations: LR steps at iterations 3888 and 4914 (72% and
-    # 91% of the run, as demo_720's and demo_480's). 5400 rather than session
-    # 41's 6000: the demo measured 45 min 14 s whole with 6000 (session 42)
-    max_iters: 5400
-    lr_steps: [72, 91]
+    # epochs of 54 iterations: LR steps at iterations 4320 and 5454 (72% and
+    # 91% of the run, as demo_720's and demo_480's). 5400 (session 43) saves
+    # about 2 min but raises CD on all seven datasets, 0.2-3.0% (0.708x pooled
+    # against 0.696x)
+    max_iters: 6000
+    lr_steps: [80, 101]
   fine:
     precision: auto
     # epochs of 216 iterations (4 images a step): iteration 864 of 1000, as demo_720's

@@ -167,9 +167,9 @@ TEST(Configs, Demo720IsDemo480AtAQuarterImageOnMoreImages) {
 
 // The demo is demo_720.yaml on 960 samples split 864 / 48 / 48 (1.5 times the
 // training images), the SDF stages under bfloat16 autocast where the CPU has
-// it: f_base 5400 iterations (session 43; session 41's 6000 took the demo
-// 14 s past 45 min), its LR steps at demo_720's fractions of the run,
-// f_fine's at its iteration 864, the nets 4 epochs (the last at half the LR).
+// it: f_base 6000 iterations, its LR steps at demo_720's fractions of the
+// run, f_fine's at its iteration 864, the nets 4 epochs (the last at half
+// the LR), as session 39's 864-image run was measured.
 TEST(Configs, DemoIsDemo720On864ImagesUnderBfloat16) {
   const Config old_demo = load("demo_720.yaml"), demo = load("demo.yaml");
   EXPECT_EQ(differing_keys(demo, old_demo),
@@ -190,7 +190,7 @@ TEST(Configs, DemoIsDemo720On864ImagesUnderBfloat16) {
   const StageConfig &ob = o.stages[0], &db = d.stages[0];
   ASSERT_EQ(db.name, "base");
   EXPECT_EQ(db.batch_size, ob.batch_size);
-  EXPECT_EQ(db.max_iters, 5400);
+  EXPECT_EQ(db.max_iters, 6000);
   ASSERT_EQ(demo_images % db.batch_size, 0);
   expect_base_lr_steps_at_the_fractions_of(demo, demo_images, old_demo, old_images);
   const StageConfig& f = d.stages[1];
