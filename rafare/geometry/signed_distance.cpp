@@ -154,7 +154,8 @@ void SignedDistance::bounded_nodes(int resolution, const int64_t* index, size_t 
                   std::to_string(c) + " outside the " + std::to_string(R) + "^3 grid");
   // Visit the nodes sorted by index (a permutation when not already sorted),
   // so that each slab of kBrick i-layers is one contiguous run.
-  // 8^3 bricks: 8-12% faster than 4^3 on a face's band (bench_sdf), 16^3 slower.
+  // 8^3 bricks rather than 4^3: make-dataset 1.02-1.09x in side-by-side pairs,
+  // mostly in the box filter's rim (docs/benchmarks.md); 16^3 slower.
   constexpr int kShift = 3, kBrick = 1 << kShift;
   std::vector<int64_t> sorted;
   if (!std::is_sorted(index, index + n)) {
