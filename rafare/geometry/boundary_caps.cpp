@@ -2,8 +2,11 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <map>
 #include <unordered_map>
+
+#include <Eigen/Geometry>
 
 #include "rafare/core/error.h"
 
@@ -15,38 +18,93 @@ uint64_t key(int a, int b) { return (static_cast<uint64_t>(static_cast<uint32_t>
 
 std::vector<std::vector<int>> boundary_loops(const TriangleMesh& mesh) {
   mesh.validate("boundary_loops");
-  std::unordered_map<uint64_t, int> directed;
-  directed.reserve(mesh.faces.size() * 3);
+  // Directed edge a -> b -> the face holding it.
+  std::unordered_map<uint64_t, int> face_of;
+  face_of.reserve(mesh.faces.size() * 3);
   for (size_t f = 0; f < mesh.faces.size(); ++f)
     for (int k = 0; k < 3; ++k) {
       const int a = mesh.faces[f][k], b = mesh.faces[f][(k + 1) % 3];
-      if (++directed[key(a, b)] > 1)
+      if (!face_of.emplace(key(a, b), static_cast<int>(f)).second)
         throw Error("boundary_loops: the edge " + std::to_string(a) + " -> " + std::to_string(b) +
                     " is used twice in one direction (face " + std::to_string(f) +
                     "): the faces are not consistently oriented");
     }
-  // Boundary edge a -> b: present without its reverse. next[a] = b.
-  std::map<int, int> next;
-  for (const auto& [k, n] : directed) {
+  // Boundary edges a -> b (present without their reverse), in order of (a, b).
+  std::map<std::pair<int, int>, bool> boundary;  // -> visited
+  for (const auto& [k, f] : face_of) {
     const int a = static_cast<int>(k >> 32), b = static_cast<int>(k & 0xffffffffu);
-    if (directed.count(key(b, a))) continue;
-    if (!next.emplace(a, b).second)
-      throw Error("boundary_loops: two boundary edges leave vertex " + std::to_string(a) +
-                  ": the boundary is not a set of simple loops (a bow tie)");
+    if (!face_of.count(key(b, a))) boundary.emplace(std::make_pair(a, b), false);
   }
+  // Where holes touch at a vertex (two or more boundary edges leave it), an
+  // arriving edge u -> v continues with the leaving edge v -> w that follows
+  // it counter-clockwise about v seen from outside (the faces' orientation):
+  // a face's corner at v runs counter-clockwise from its leaving edge to its
+  // arriving one, so what follows an arriving boundary edge is its hole, and
+  // the hole ends at the next leaving edge. Directions are compared in the
+  // plane normal to the area-weighted normal of v's faces.
+  std::unordered_map<int, std::vector<int>> leaving;
+  for (const auto& [e, visited] : boundary) leaving[e.first].push_back(e.second);
+  std::unordered_map<int, std::vector<int>> faces_at;  // vertices where holes touch -> their faces
+  for (const auto& [v, out] : leaving)
+    if (out.size() > 1) faces_at[v];
+  if (!faces_at.empty())
+    for (size_t f = 0; f < mesh.faces.size(); ++f)
+      for (int k = 0; k < 3; ++k) {
+        auto it = faces_at.find(mesh.faces[f][k]);
+        if (it != faces_at.end()) it->second.push_back(static_cast<int>(f));
+      }
+  std::map<std::pair<int, int>, int> next_at_touch;  // (u, v) -> w
+  for (const auto& [v, faces] : faces_at) {
+    Eigen::Vector3d n = Eigen::Vector3d::Zero();
+    for (int f : faces) {
+      const auto& t = mesh.faces[f];
+      n += (mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]);
+    }
+    if (!(n.norm() > 0))
+      throw Error("boundary_loops: holes touch at vertex " + std::to_string(v) +
+                  ", whose faces have no normal to order its boundary edges by");
+    n.normalize();
+    const Eigen::Vector3d t1 = n.unitOrthogonal(), t2 = n.cross(t1);
+    struct Around {
+      double angle;
+      bool arriving;
+      int other;
+    };
+    std::vector<Around> around;
+    auto add = [&](int other, bool arriving) {
+      const Eigen::Vector3d d = mesh.vertices[other] - mesh.vertices[v];
+      around.push_back({std::atan2(d.dot(t2), d.dot(t1)), arriving, other});
+    };
+    for (int w : leaving.at(v)) add(w, false);
+    for (const auto& [e, visited] : boundary)
+      if (e.second == v) add(e.first, true);
+    std::sort(around.begin(), around.end(), [](const Around& x, const Around& y) { return x.angle < y.angle; });
+    for (size_t i = 0; i < around.size(); ++i) {
+      const Around& x = around[i];
+      const Around& y = around[(i + 1) % around.size()];
+      if (x.arriving == y.arriving)
+        throw Error("boundary_loops: the boundary edges around vertex " + std::to_string(v) +
+                    " do not alternate between holes and faces (its fans of faces overlap)");
+      if (x.arriving) next_at_touch[{x.other, v}] = y.other;
+    }
+  }
+  auto continuation = [&](int u, int v) {
+    const auto& out = leaving.at(v);  // every boundary vertex has a leaving edge
+    return out.size() == 1 ? out[0] : next_at_touch.at({u, v});
+  };
   std::vector<std::vector<int>> loops;
-  while (!next.empty()) {
+  for (auto& [start, visited] : boundary) {
+    if (visited) continue;
     std::vector<int> loop;
-    int v = next.begin()->first;  // the smallest vertex left starts its loop
-    const int first = v;
+    std::pair<int, int> e = start;
     do {
-      const auto it = next.find(v);
-      if (it == next.end())
-        throw Error("boundary_loops: the boundary through vertex " + std::to_string(v) + " does not close");
-      loop.push_back(v);
-      v = it->second;
-      next.erase(it);
-    } while (v != first);
+      auto it = boundary.find(e);
+      if (it == boundary.end() || it->second)
+        throw Error("boundary_loops: the boundary through vertex " + std::to_string(e.first) + " does not close");
+      it->second = true;
+      loop.push_back(e.first);
+      e = {e.second, continuation(e.first, e.second)};
+    } while (e != start);
     loops.push_back(std::move(loop));
   }
   return loops;

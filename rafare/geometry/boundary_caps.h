@@ -12,10 +12,15 @@ namespace rafare::geometry {
 // loop lists its vertices in the direction of its faces' edges (a face
 // (a, b, c) with boundary edge a -> b puts b right after a), so for a surface
 // counter-clockwise from outside a loop runs clockwise seen from outside the
-// hole. Loops are ordered by their smallest vertex index. Throws rafare::Error
-// naming the vertex where the boundary is not a set of simple loops (two
-// boundary edges leave one vertex: a bow tie) or an edge is used twice in
-// one direction (inconsistent orientation).
+// hole. Loops are ordered by their smallest vertex index, each starting at
+// it. Where holes touch at a vertex (two or more boundary edges leave it), an
+// arriving edge continues with the leaving edge that follows it
+// counter-clockwise about the vertex seen from outside, across its hole: two
+// holes that touch get a loop each, and a hole pinched at a vertex (the
+// outside of two faces that share only that vertex) one loop through it twice.
+// Throws rafare::Error naming the edge used twice in one direction
+// (inconsistent orientation), or the vertex where holes touch and its boundary
+// edges do not alternate between holes and faces (overlapping fans of faces).
 std::vector<std::vector<int>> boundary_loops(const TriangleMesh& mesh);
 
 struct CapOptions {

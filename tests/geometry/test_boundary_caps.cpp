@@ -3,6 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <vector>
+
 #include "rafare/core/error.h"
 #include "rafare/geometry/signed_distance.h"
 #include "tests/geometry/shapes.h"
@@ -79,20 +82,85 @@ TEST(BoundaryCaps, ACutSphereHasItsInsideBack) {
   EXPECT_GT(volume(closed), 0);
 }
 
-TEST(BoundaryCaps, ABowTieIsNamed) {
+// Two triangles that share only a vertex (a bow tie): the plane around them is
+// one hole, pinched at the shared vertex, so its loop is a figure eight that
+// passes the vertex twice, turning into the next triangle there.
+TEST(BoundaryCaps, ABowTieOfTwoFacesIsOneFigureEight) {
   TriangleMesh m;
   m.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {-1, 0, 0}, {0, -1, 0}};
   m.faces = {{0, 1, 2}, {0, 3, 4}};
-  try {
-    boundary_loops(m);
-    FAIL() << "a bow tie must be refused";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("vertex 0"), std::string::npos) << e.what();
+  const auto loops = boundary_loops(m);
+  ASSERT_EQ(loops.size(), 1u);
+  EXPECT_EQ(loops[0], (std::vector<int>{0, 1, 2, 0, 3, 4}));
+}
+
+// A box's top cut by two holes that touch at one vertex (two diagonal squares
+// of its 4 x 4 grid, meeting at a corner): two loops of 4, the shared corner in
+// both; the flat caps give the box back, its volume exactly and its inside.
+TEST(BoundaryCaps, HolesTouchingAtAVertexCloseToTheBox) {
+  const Eigen::Vector3d lo(-0.4, -0.3, -0.5), hi(0.4, 0.5, 0.3);
+  const double w = (hi.x() - lo.x()) / 4, d = (hi.z() - lo.z()) / 4;
+  // squares (1, 1) and (2, 2) of the top's grid: they share the corner at grid (2, 2)
+  auto in_square = [&](const Eigen::Vector3d& c, int i, int k) {
+    return c.x() > lo.x() + i * w && c.x() < lo.x() + (i + 1) * w && c.z() > lo.z() + k * d &&
+           c.z() < lo.z() + (k + 1) * d;
+  };
+  const TriangleMesh open = without(test_shapes::box(lo, hi, 4), [&](const Eigen::Vector3d& c) {
+    return std::abs(c.y() - hi.y()) < 1e-9 && (in_square(c, 1, 1) || in_square(c, 2, 2));
+  });
+  const auto loops = boundary_loops(open);
+  ASSERT_EQ(loops.size(), 2u);
+  ASSERT_EQ(loops[0].size(), 4u);
+  ASSERT_EQ(loops[1].size(), 4u);
+  const Eigen::Vector3d corner(lo.x() + 2 * w, hi.y(), lo.z() + 2 * d);
+  int shared = -1;
+  for (int v : loops[0])
+    if ((open.vertices[v] - corner).norm() < 1e-9) shared = v;
+  ASSERT_GE(shared, 0) << "the touching corner is not on the first loop";
+  EXPECT_NE(std::find(loops[1].begin(), loops[1].end(), shared), loops[1].end());
+  for (const auto& loop : loops) {  // simple: no vertex twice
+    std::vector<int> sorted = loop;
+    std::sort(sorted.begin(), sorted.end());
+    EXPECT_EQ(std::adjacent_find(sorted.begin(), sorted.end()), sorted.end());
   }
+  const TriangleMesh closed = cap_boundary_loops(open, loops);
+  EXPECT_TRUE(is_watertight_and_oriented(closed));
+  EXPECT_TRUE(boundary_loops(closed).empty());
+  const Eigen::Vector3d ext = hi - lo;
+  EXPECT_NEAR(volume(closed), ext.x() * ext.y() * ext.z(), 1e-12);
+  const SignedDistance sdf(closed);
+  EXPECT_NEAR(sdf({0, 0, 0}), -0.3, 1e-12);  // its nearest sides, y = -0.3 and z = 0.3, are 0.3 away
+  EXPECT_LT(sdf({lo.x() + 1.5 * w, hi.y() - 0.05, lo.z() + 1.5 * d}), 0);  // under a cap
+  EXPECT_GT(sdf({lo.x() + 1.5 * w, hi.y() + 0.05, lo.z() + 1.5 * d}), 0);  // above it
+  EXPECT_LT(sdf({lo.x() + 2.5 * w, hi.y() - 0.05, lo.z() + 2.5 * d}), 0);
+  EXPECT_GT(sdf({lo.x() + 2.5 * w, hi.y() + 0.05, lo.z() + 2.5 * d}), 0);
+  EXPECT_NEAR(sdf({lo.x() + 1.5 * w, hi.y() + 0.05, lo.z() + 1.5 * d}), 0.05, 1e-12);
+}
+
+TEST(BoundaryCaps, InconsistentBoundariesAreNamed) {
   TriangleMesh flipped;
   flipped.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}};
   flipped.faces = {{0, 1, 2}, {0, 1, 3}};
-  EXPECT_THROW(boundary_loops(flipped), Error);
+  try {
+    boundary_loops(flipped);
+    FAIL() << "an edge used twice in one direction must be refused";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("0 -> 1"), std::string::npos) << e.what();
+  }
+  // Two faces at vertex 0 that overlap seen along their normal: no hole lies
+  // between their edges there.
+  TriangleMesh overlap;
+  overlap.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 0.2, 0.1}, {-0.2, 1, 0.1}};
+  overlap.faces = {{0, 1, 2}, {0, 3, 4}};
+  try {
+    boundary_loops(overlap);
+    FAIL() << "overlapping fans must be refused";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("vertex 0"), std::string::npos) << e.what();
+  }
+  TriangleMesh m;
+  m.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
+  m.faces = {{0, 1, 2}};
   EXPECT_THROW(cap_boundary_loops(m, {{0, 1}}), Error);
 }
 
