@@ -196,7 +196,9 @@ void turning_head(const Trained& t) {
 
 // A still head with sensor noise: smoothing (the crop's One Euro filter and
 // the SDF's moving average) lowers the motion between consecutive meshes
-// (docs/video.md: 1.55-2.06 -> 0.37-0.40 mm per frame in three runs).
+// (docs/video.md: 1.33-2.14 -> 0.35-0.54 mm per frame, 0.17-0.31x, in five
+// runs; they differ because x264's threads do not always encode the noisy
+// clip to the same bytes).
 void still_head(const Trained& t) {
   TempDir dir("rafare_video_still");
   const rafare::face::MorphableModel model(1);
