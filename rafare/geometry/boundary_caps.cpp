@@ -42,8 +42,11 @@ std::vector<std::vector<int>> boundary_loops(const TriangleMesh& mesh) {
   // arriving one, so what follows an arriving boundary edge is its hole, and
   // the hole ends at the next leaving edge. Directions are compared in the
   // plane normal to the area-weighted normal of v's faces.
-  std::unordered_map<int, std::vector<int>> leaving;
-  for (const auto& [e, visited] : boundary) leaving[e.first].push_back(e.second);
+  std::unordered_map<int, std::vector<int>> leaving, arriving;
+  for (const auto& [e, visited] : boundary) {
+    leaving[e.first].push_back(e.second);
+    arriving[e.second].push_back(e.first);
+  }
   std::unordered_map<int, std::vector<int>> faces_at;  // vertices where holes touch -> their faces
   for (const auto& [v, out] : leaving)
     if (out.size() > 1) faces_at[v];
@@ -76,8 +79,7 @@ std::vector<std::vector<int>> boundary_loops(const TriangleMesh& mesh) {
       around.push_back({std::atan2(d.dot(t2), d.dot(t1)), arriving, other});
     };
     for (int w : leaving.at(v)) add(w, false);
-    for (const auto& [e, visited] : boundary)
-      if (e.second == v) add(e.first, true);
+    for (int u : arriving.at(v)) add(u, true);
     std::sort(around.begin(), around.end(), [](const Around& x, const Around& y) { return x.angle < y.angle; });
     for (size_t i = 0; i < around.size(); ++i) {
       const Around& x = around[i];
