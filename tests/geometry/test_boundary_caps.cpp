@@ -8,6 +8,7 @@
 
 #include "rafare/core/error.h"
 #include "rafare/geometry/signed_distance.h"
+#include "tests/expect_error.h"
 #include "tests/geometry/shapes.h"
 
 namespace rafare::geometry {
@@ -141,23 +142,13 @@ TEST(BoundaryCaps, InconsistentBoundariesAreNamed) {
   TriangleMesh flipped;
   flipped.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}};
   flipped.faces = {{0, 1, 2}, {0, 1, 3}};
-  try {
-    boundary_loops(flipped);
-    FAIL() << "an edge used twice in one direction must be refused";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("0 -> 1"), std::string::npos) << e.what();
-  }
+  testing::expect_mentions(testing::error_of([&] { boundary_loops(flipped); }), {"0 -> 1", "used twice"});
   // Two faces at vertex 0 that overlap seen along their normal: no hole lies
   // between their edges there.
   TriangleMesh overlap;
   overlap.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 0.2, 0.1}, {-0.2, 1, 0.1}};
   overlap.faces = {{0, 1, 2}, {0, 3, 4}};
-  try {
-    boundary_loops(overlap);
-    FAIL() << "overlapping fans must be refused";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("vertex 0"), std::string::npos) << e.what();
-  }
+  testing::expect_mentions(testing::error_of([&] { boundary_loops(overlap); }), {"vertex 0", "overlap"});
   TriangleMesh m;
   m.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
   m.faces = {{0, 1, 2}};
