@@ -5,6 +5,7 @@
 #include <cmath>
 #include <map>
 #include <unordered_map>
+#include <unordered_set>
 
 #include <Eigen/Geometry>
 
@@ -18,22 +19,21 @@ uint64_t key(int a, int b) { return (static_cast<uint64_t>(static_cast<uint32_t>
 
 std::vector<std::vector<int>> boundary_loops(const TriangleMesh& mesh) {
   mesh.validate("boundary_loops");
-  // Directed edge a -> b -> the face holding it.
-  std::unordered_map<uint64_t, int> face_of;
-  face_of.reserve(mesh.faces.size() * 3);
+  std::unordered_set<uint64_t> directed;  // the faces' edges a -> b
+  directed.reserve(mesh.faces.size() * 3);
   for (size_t f = 0; f < mesh.faces.size(); ++f)
     for (int k = 0; k < 3; ++k) {
       const int a = mesh.faces[f][k], b = mesh.faces[f][(k + 1) % 3];
-      if (!face_of.emplace(key(a, b), static_cast<int>(f)).second)
+      if (!directed.insert(key(a, b)).second)
         throw Error("boundary_loops: the edge " + std::to_string(a) + " -> " + std::to_string(b) +
                     " is used twice in one direction (face " + std::to_string(f) +
                     "): the faces are not consistently oriented");
     }
   // Boundary edges a -> b (present without their reverse), in order of (a, b).
   std::map<std::pair<int, int>, bool> boundary;  // -> visited
-  for (const auto& [k, f] : face_of) {
+  for (const uint64_t k : directed) {
     const int a = static_cast<int>(k >> 32), b = static_cast<int>(k & 0xffffffffu);
-    if (!face_of.count(key(b, a))) boundary.emplace(std::make_pair(a, b), false);
+    if (!directed.count(key(b, a))) boundary.emplace(std::make_pair(a, b), false);
   }
   // Where holes touch at a vertex (two or more boundary edges leave it), an
   // arriving edge u -> v continues with the leaving edge v -> w that follows
