@@ -24,9 +24,9 @@ int run_make_clip(int argc, char** argv) {
   rafare::dataset::ClipOptions o;
   std::string out;
   double fps = 25;
-  bool overwrite = false;
+  bool overwrite = false, lossless = false;
   CLI::App app{"Make a synthetic clip of an embedded head turning in yaw and opening its mouth, with its ground truth:\n"
-               "OUT/clip.mp4, OUT/crops/NNNNN.png (each frame's true crop, as `reconstruct --image` takes it),\n"
+               "OUT/clip.mp4 (OUT/clip.mkv with --lossless), OUT/crops/NNNNN.png (each frame's true crop, as `reconstruct --image` takes it),\n"
                "OUT/gt/NNNNN.obj (each frame's mesh in its crop's cube frame) and OUT/clip.csv (per frame: the true\n"
                "crop's centre and side in frame pixels, yaw, jaw_open, mm per cube unit).\n"
                "  rafare make-clip --out clip/ --frames 48 --seed 3\n"
@@ -45,7 +45,10 @@ int run_make_clip(int argc, char** argv) {
   app.add_option("--noise", o.noise, "Gaussian pixel noise per frame, 8-bit levels")->capture_default_str();
   app.add_option("--mm-per-unit", o.mm_per_unit,
                  "head scale, centred (at least what keeps it in the cube); 0: drawn as the embedded data")->capture_default_str();
-  app.add_option("--fps", fps, "frame rate of clip.mp4")->capture_default_str();
+  app.add_option("--fps", fps, "frame rate of the clip")->capture_default_str();
+  app.add_flag("--lossless", lossless,
+               "write clip.mkv (FFV1: decoded, its frames are the generated ones bit for bit) instead of clip.mp4\n"
+               "(H.264, whose bytes, and so a noisy clip's figures, can vary from run to run)");
   app.add_option("--seed", o.seed, "random seed (the face, its texture, lighting and background)")->capture_default_str();
   app.add_flag("--overwrite", overwrite, "replace a clip already in --out");
   try {
@@ -63,7 +66,8 @@ int run_make_clip(int argc, char** argv) {
   const fs::path dir = scratch.path();
   fs::create_directories(dir / "crops");
   fs::create_directories(dir / "gt");
-  rafare::video::VideoWriter writer((dir / "clip.mp4").string(), clip[0].image.size(), fps);
+  rafare::video::VideoWriter writer((dir / (lossless ? "clip.mkv" : "clip.mp4")).string(), clip[0].image.size(), fps,
+                                    lossless);
   std::ofstream csv(dir / "clip.csv");
   csv << "frame,cx,cy,size,yaw,jaw_open,mm_per_unit\n";
   for (size_t i = 0; i < clip.size(); ++i) {

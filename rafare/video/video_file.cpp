@@ -36,7 +36,21 @@ bool VideoReader::read(cv::Mat* frame) {
   return true;
 }
 
-VideoWriter::VideoWriter(const std::string& path, cv::Size size, double fps) : path_(path), size_(size) {
+VideoWriter::VideoWriter(const std::string& path, cv::Size size, double fps, bool lossless)
+    : path_(path), size_(size) {
+  if (lossless) {
+    const std::string ext = std::filesystem::path(path).extension().string();
+    if (ext != ".mkv" && ext != ".avi")
+      throw Error("cannot write lossless video '" + path + "': expected a .mkv or .avi file (FFV1), not '" + ext + "'");
+    bool opened = false;
+    try {
+      opened = writer_.open(path, cv::CAP_FFMPEG, cv::VideoWriter::fourcc('F', 'F', 'V', '1'), fps, size);
+    } catch (const cv::Exception&) {
+    }
+    if (!opened) throw Error("cannot write lossless video '" + path + "': this OpenCV has no FFV1 writer");
+    codec_ = "FFV1";
+    return;
+  }
   for (const char* cc : {"avc1", "mp4v", "MJPG"}) {
     try {
       if (writer_.open(path, cv::CAP_FFMPEG, cv::VideoWriter::fourcc(cc[0], cc[1], cc[2], cc[3]), fps, size)) {

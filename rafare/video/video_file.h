@@ -34,7 +34,10 @@ class VideoWriter {
   // Opens `path` (.mp4 or .avi) for frames of `size` at `fps`, with the first
   // codec of H.264 (avc1), MPEG-4 Part 2 (mp4v) and Motion JPEG (MJPG) that
   // this OpenCV can write; throws rafare::Error naming the path when none can.
-  VideoWriter(const std::string& path, cv::Size size, double fps);
+  // `lossless`: FFV1 instead, into .mkv or .avi (other extensions are
+  // refused): a reader gets back the written frames bit for bit, whatever
+  // the encoder's threads do (H.264's bytes can vary from run to run).
+  VideoWriter(const std::string& path, cv::Size size, double fps, bool lossless = false);
   const std::string& codec() const { return codec_; }  // the fourcc used
   void write(const cv::Mat& frame);  // CV_8UC3 of size()
   void close();

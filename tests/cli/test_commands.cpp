@@ -11,6 +11,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 #include <sstream>
 
@@ -559,5 +560,25 @@ TEST(Cli, MakeClipWritesAClipWithItsGroundTruth) {
   EXPECT_NE(r.status, 0);
   EXPECT_NE(r.output.find("leaves the frame"), std::string::npos) << r.output;
   EXPECT_FALSE(fs::exists(d / "big"));
+
+  // --lossless: clip.mkv, whose decoded frames hold each true crop exactly
+  // (noise and all), so a noisy clip's figures cannot depend on the encoder.
+  r = run("make-clip --out " + (d / "still").string() + " --frames 3 --still --noise 6 --lossless");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("codec FFV1"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(d / "still/clip.mp4"));
+  cv::VideoCapture still((d / "still/clip.mkv").string());
+  cv::Mat frame;
+  for (int i = 0; i < 3; ++i) {
+    ASSERT_TRUE(still.read(frame)) << "frame " << i;
+    const cv::Mat crop = cv::imread((d / "still/crops" / ("0000" + std::to_string(i) + ".png")).string());
+    cv::Mat sqdiff;
+    cv::matchTemplate(frame, crop, sqdiff, cv::TM_SQDIFF);
+    cv::Point at;
+    cv::minMaxLoc(sqdiff, nullptr, nullptr, &at);  // where it is (the sum itself is in float)
+    EXPECT_EQ(cv::norm(frame(cv::Rect(at, crop.size())), crop, cv::NORM_INF), 0)
+        << "frame " << i << ": its true crop is not in the decoded frame bit for bit";
+  }
+  EXPECT_FALSE(still.read(frame));
   fs::remove_all(d);
 }

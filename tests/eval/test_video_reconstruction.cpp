@@ -79,8 +79,9 @@ struct Trained {
 };
 
 // The clip written as a video file (as a user's would be).
-std::string write_clip(const std::vector<rafare::dataset::ClipFrame>& clip, const std::string& path) {
-  rv::VideoWriter w(path, clip[0].image.size(), 25);
+std::string write_clip(const std::vector<rafare::dataset::ClipFrame>& clip, const std::string& path,
+                       bool lossless = false) {
+  rv::VideoWriter w(path, clip[0].image.size(), 25, lossless);
   for (const auto& f : clip) w.write(f.image);
   w.close();
   return path;
@@ -196,9 +197,8 @@ void turning_head(const Trained& t) {
 
 // A still head with sensor noise: smoothing (the crop's One Euro filter and
 // the SDF's moving average) lowers the motion between consecutive meshes
-// (docs/video.md: 1.33-2.14 -> 0.35-0.54 mm per frame, 0.17-0.31x, in five
-// runs; they differ because x264's threads do not always encode the noisy
-// clip to the same bytes).
+// (docs/video.md: 2.06 -> 0.55 mm per frame, 0.27x). The clip is lossless
+// (FFV1): as H.264 its bytes, and so this figure, varied from run to run.
 void still_head(const Trained& t) {
   TempDir dir("rafare_video_still");
   const rafare::face::MorphableModel model(1);
@@ -209,7 +209,7 @@ void still_head(const Trained& t) {
   co.yaw_from = 15;
   co.noise = 6;
   const auto clip = rafare::dataset::make_clip(model, co);
-  const std::string video = write_clip(clip, dir.path("still.mp4"));
+  const std::string video = write_clip(clip, dir.path("still.mkv"), /*lossless=*/true);
   re::Reconstructor rec(t.bundle);
   const rafare::SynthNet parser = rafare::SynthNet::load(t.parser);
   const rv::ParseFn parse = [&](const cv::Mat& m) { return parser.parse(m); };
@@ -237,7 +237,7 @@ void still_head(const Trained& t) {
     }
   }
   std::printf("still head: mean motion between frames %.3f mm per frame alone, %.3f mm smoothed\n", motion[0], motion[1]);
-  EXPECT_LT(motion[1], 0.35 * motion[0]);
+  EXPECT_LT(motion[1], 0.29 * motion[0]);
 }
 
 // One test, so that ctest's process trains the model once.
