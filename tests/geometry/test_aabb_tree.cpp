@@ -163,21 +163,24 @@ TEST(AabbTree, ClusterQueriesEqualPointQueries) {
     const AabbTree tree(m);
     for (int trial = 0; trial < 300; ++trial) {
       // Grid-node bricks (nodes of a 32^3 or 40^3 grid: exactly on the box's
-      // faces, edges and corners, many equidistant triangles) and random clouds.
+      // faces, edges and corners, many equidistant triangles; 4^3 or 8^3 as
+      // bounded_nodes makes them, whole or half) and random clouds of 30 or 90.
       std::vector<Eigen::Vector3d> pts;
       const int R = trial % 2 ? 32 : 40;
       const double h = 2.0 / R;
-      const int i0 = static_cast<int>(unit(rng) * (R - 4)), j0 = static_cast<int>(unit(rng) * (R - 4)),
-                k0 = static_cast<int>(unit(rng) * (R - 4));
+      const int side = trial % 4 < 2 ? 4 : 8;
+      const int i0 = static_cast<int>(unit(rng) * (R - side)), j0 = static_cast<int>(unit(rng) * (R - side)),
+                k0 = static_cast<int>(unit(rng) * (R - side));
       if (trial % 3 != 2) {
-        for (int i = i0; i < i0 + 4; ++i)
-          for (int j = j0; j < j0 + 4; ++j)
-            for (int k = k0; k < k0 + 4; ++k)
+        for (int i = i0; i < i0 + side; ++i)
+          for (int j = j0; j < j0 + side; ++j)
+            for (int k = k0; k < k0 + side; ++k)
               if (trial % 3 == 0 || unit(rng) < 0.5) pts.emplace_back(-1 + h * i, -1 + h * j, -1 + h * k);
       } else {
         const Eigen::Vector3d c(u(rng), u(rng), u(rng));
         const double size = 0.2 * unit(rng);
-        for (int n = 0; n < 30; ++n) pts.push_back(c + size * Eigen::Vector3d(u(rng), u(rng), u(rng)));
+        const int count = trial % 4 < 2 ? 30 : 90;
+        for (int n = 0; n < count; ++n) pts.push_back(c + size * Eigen::Vector3d(u(rng), u(rng), u(rng)));
       }
       for (const double bound : {inf, 0.05, 0.2}) {
         std::vector<ClosestHit> got(pts.size());
