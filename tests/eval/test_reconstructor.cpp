@@ -78,6 +78,17 @@ Fixture& fixture() {
   return f;
 }
 
+// FNV-1a of a file's bytes, as 16 hex digits ("missing" when it cannot be read).
+std::string fingerprint(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return "missing";
+  uint64_t h = 1469598103934665603ull;
+  for (char c; in.get(c);) h = (h ^ static_cast<uint8_t>(c)) * 1099511628211ull;
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
+  return hex;
+}
+
 std::string rafare_bin() { return std::string(RAFARE_BINARY_DIR) + "/bin/rafare"; }
 
 // `rafare evaluate` of the fixture's test split with its bundle at 32^3 into
@@ -166,10 +177,18 @@ TEST(Reconstructor, StageMeshesAreTheLevelsSwitchedOff) {
   // The bundle's networks are untrained: under ctest -j2 beside the trained
   // bundle test their f_base field has once in about ten runs had no zero
   // crossing (SDF in [0.04, 1.18]), a nondeterminism not found yet (alone,
-  // under load and under valgrind it always crosses). With no surface there
-  // is nothing to compare: the test says so instead of passing.
+  // under load and under valgrind it always crosses). It is not a marginal
+  // crossing lost to rounding: a normal run's field spans [-0.954, 1] with
+  // 19,959 nodes below zero. With no surface there is nothing to compare: the
+  // test says so instead of passing, with the inputs' fingerprints, so that
+  // a skip shows which of them differed (RAFARE_TEST_VERBOSE=1 prints them
+  // on every run; here: base.pth 1b7f45bd5d50c2db, image.png
+  // 8e554c74f2fc735a, parsing.png f78121d3d8b2dcb8).
+  const std::string fingerprints = "base.pth " + fingerprint(f.bundle + "/base.pth") + ", image.png " +
+                                   fingerprint(f.image) + ", parsing.png " + fingerprint(f.parsing);
+  if (std::getenv("RAFARE_TEST_VERBOSE")) std::printf("inputs: %s\n", fingerprints.c_str());
   if (base.mesh.num_faces() == 0)
-    GTEST_SKIP() << "no f_base surface to compare (SDF in [" << *lo << ", " << *hi << "])";
+    GTEST_SKIP() << "no f_base surface to compare (SDF in [" << *lo << ", " << *hi << "]; " << fingerprints << ")";
   EXPECT_EQ(all.base_mesh.vertices, base.mesh.vertices);
   EXPECT_EQ(all.base_mesh.faces, base.mesh.faces);
   EXPECT_EQ(all.base_fine_mesh.vertices, base_fine.mesh.vertices);
