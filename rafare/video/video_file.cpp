@@ -1,6 +1,7 @@
 #include "rafare/video/video_file.h"
 
 #include <filesystem>
+#include <vector>
 
 #include <opencv2/imgproc.hpp>
 
@@ -42,16 +43,10 @@ VideoWriter::VideoWriter(const std::string& path, cv::Size size, double fps, boo
     const std::string ext = std::filesystem::path(path).extension().string();
     if (ext != ".mkv" && ext != ".avi")
       throw Error("cannot write lossless video '" + path + "': expected a .mkv or .avi file (FFV1), not '" + ext + "'");
-    bool opened = false;
-    try {
-      opened = writer_.open(path, cv::CAP_FFMPEG, cv::VideoWriter::fourcc('F', 'F', 'V', '1'), fps, size);
-    } catch (const cv::Exception&) {
-    }
-    if (!opened) throw Error("cannot write lossless video '" + path + "': this OpenCV has no FFV1 writer");
-    codec_ = "FFV1";
-    return;
   }
-  for (const char* cc : {"avc1", "mp4v", "MJPG"}) {
+  const std::vector<const char*> codecs = lossless ? std::vector<const char*>{"FFV1"}
+                                                   : std::vector<const char*>{"avc1", "mp4v", "MJPG"};
+  for (const char* cc : codecs) {
     try {
       if (writer_.open(path, cv::CAP_FFMPEG, cv::VideoWriter::fourcc(cc[0], cc[1], cc[2], cc[3]), fps, size)) {
         codec_ = cc;
@@ -60,7 +55,8 @@ VideoWriter::VideoWriter(const std::string& path, cv::Size size, double fps, boo
     } catch (const cv::Exception&) {
     }
   }
-  throw Error("cannot write video '" + path + "': this OpenCV has no writer for avc1, mp4v or MJPG");
+  throw Error("cannot write video '" + path + "': this OpenCV has no writer for " +
+              (lossless ? "FFV1" : "avc1, mp4v or MJPG"));
 }
 
 void VideoWriter::write(const cv::Mat& frame) {
