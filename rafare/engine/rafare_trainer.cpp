@@ -12,6 +12,7 @@
 
 #include "rafare/core/config.h"
 #include "rafare/core/error.h"
+#include "rafare/core/fingerprint.h"
 #include "rafare/core/version.h"
 #include "rafare/data/pair_dataset_config.h"
 #include "rafare/dist/dist_group.h"
@@ -203,19 +204,6 @@ RafareTrainer::RafareTrainer(const Config& config, RafareTrainerExtras extras)
   if (extras_.dist)
     register_hook(std::make_shared<DistSyncHook>(extras_.dist, train_.checkpoint_period, train_.val_period));
 }
-
-namespace {
-
-// FNV-1a, 64 bit: the same on every machine (std::hash need not be).
-std::string fingerprint(const std::string& s) {
-  uint64_t h = 1469598103934665603ull;
-  for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
-  char buf[17];
-  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
-  return buf;
-}
-
-}  // namespace
 
 void RafareTrainer::check_ranks_agree(const Config& config) {
   std::string ids;

@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "rafare/core/config.h"
+#include "rafare/core/fingerprint.h"
 #include "rafare/core/labels.h"
 #include "rafare/core/rafare_schema.h"
 #include "rafare/data/pair_dataset.h"
@@ -78,15 +79,13 @@ Fixture& fixture() {
   return f;
 }
 
-// FNV-1a of a file's bytes, as 16 hex digits ("missing" when it cannot be read).
-std::string fingerprint(const std::string& path) {
+// A file's fingerprint ("missing" when it cannot be read).
+std::string file_fingerprint(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) return "missing";
-  uint64_t h = 1469598103934665603ull;
-  for (char c; in.get(c);) h = (h ^ static_cast<uint8_t>(c)) * 1099511628211ull;
-  char hex[17];
-  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
-  return hex;
+  std::stringstream bytes;
+  bytes << in.rdbuf();
+  return rafare::fingerprint(bytes.str());
 }
 
 std::string rafare_bin() { return std::string(RAFARE_BINARY_DIR) + "/bin/rafare"; }
@@ -182,10 +181,10 @@ TEST(Reconstructor, StageMeshesAreTheLevelsSwitchedOff) {
   // 19,959 nodes below zero. With no surface there is nothing to compare: the
   // test says so instead of passing, with the inputs' fingerprints, so that
   // a skip shows which of them differed (RAFARE_TEST_VERBOSE=1 prints them
-  // on every run; here: base.pth 1b7f45bd5d50c2db, image.png
-  // 8e554c74f2fc735a, parsing.png f78121d3d8b2dcb8).
-  const std::string fingerprints = "base.pth " + fingerprint(f.bundle + "/base.pth") + ", image.png " +
-                                   fingerprint(f.image) + ", parsing.png " + fingerprint(f.parsing);
+  // on every run; here: base.pth 153dfc51a2e7640d, image.png
+  // 9385ba7a9fb8b874, parsing.png 4400fc657d4881d6).
+  const std::string fingerprints = "base.pth " + file_fingerprint(f.bundle + "/base.pth") + ", image.png " +
+                                   file_fingerprint(f.image) + ", parsing.png " + file_fingerprint(f.parsing);
   if (std::getenv("RAFARE_TEST_VERBOSE")) std::printf("inputs: %s\n", fingerprints.c_str());
   if (base.mesh.num_faces() == 0)
     GTEST_SKIP() << "no f_base surface to compare (SDF in [" << *lo << ", " << *hi << "]; " << fingerprints << ")";
